@@ -57,12 +57,21 @@ class ClosedLoop:
 
     def step(self, targets: Array | None) -> Observation:
         """Apply ``targets`` for one control period and return the next observation."""
-        result = self.sim.step(targets, self.speed)
-        noisy = self.noise.corrupt(result.imu)
-        self.last_imu = noisy
+        self.sense(self.sim.step(targets, self.speed).imu)
+        return self.observation()
+
+    def sense(self, clean: Array) -> None:
+        """Corrupt clean IMU samples, shape (n, 6), and feed them to the estimator in order.
+
+        :meth:`step` calls it with the control period the sim just produced;
+        replaying recorded samples through it (any number of periods at once:
+        the noise is drawn row by row) reproduces the estimate of a run without
+        stepping the physics.
+        """
+        noisy = self.noise.corrupt(clean)
+        self.last_imu = noisy[-self.sim.physics.imu_per_control :]
         for row in noisy:
             self.estimate = self.estimator.update(ImuSample(row[:3], row[3:], self._dt_imu))
-        return self.observation()
 
     def truth(self) -> Estimate:
         """The true attitude and rates (for scoring and the truth estimator only)."""

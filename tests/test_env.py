@@ -166,3 +166,29 @@ def test_agent_starts_at_act_distance() -> None:
 def test_bad_settings_name_value(field: str, value: object) -> None:
     with pytest.raises(SettingsError, match=str(value).split(",")[0].strip("(")):
         EnvSettings(**{field: value})
+
+
+@pytest.mark.parametrize("act_distance", [1.2, 0.8])
+def test_reused_run_up_gives_the_same_episodes_bit_for_bit(act_distance: float) -> None:
+    # At 0.8 m the front wheel reaches the face before the agent acts, so the run-up must not be reused.
+    def rollout(reuse: bool) -> tuple[list[bytes], StepTraversalEnv]:
+        env = StepTraversalEnv(
+            reward="shaped", approach=1.5, act_distance=act_distance, stall_steps=20, reuse_approach=reuse
+        )
+        rng = np.random.default_rng(4)
+        obs, info = env.reset(seed=11)
+        rows, heights = [obs.tobytes()], {info["height"]}
+        for _ in range(300):
+            obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+            rows.append(obs.tobytes() + np.float64(r).tobytes())
+            if term or trunc:
+                obs, info = env.reset()
+                rows.append(obs.tobytes())
+                heights.add(info["height"])
+        assert len(heights) >= 3  # several resets, each on its own step height
+        return rows, env
+
+    fresh, _ = rollout(False)
+    reused, env = rollout(True)
+    assert reused == fresh
+    assert (env._approach is not None) == (act_distance == 1.2)

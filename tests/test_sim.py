@@ -114,3 +114,25 @@ def test_reads_are_consistent_at_rest():
     assert sim.wheel_contacts().all()
     assert abs(sim.forward_speed()) < 0.01
     assert sim.next_face() is None
+
+
+def test_restore_continues_bit_for_bit_on_another_height():
+    cmd = np.radians([5.0, 5.0, -5.0, -5.0])
+    a = RoverSim(StepTerrain(height=0.25, approach=1.5))
+    for _ in range(40):
+        a.step(cmd, 0.7)
+    snap = a.snapshot()
+    rows_a = [a.step(cmd, 0.7).imu for _ in range(20)]
+    # The step is still 0.5 m ahead of the front wheel: its height cannot have mattered.
+    b = RoverSim(StepTerrain(height=0.32, approach=1.5))
+    b.restore(snap)
+    rows_b = [b.step(cmd, 0.7).imu for _ in range(20)]
+    assert np.array_equal(np.array(rows_a), np.array(rows_b))
+    assert np.array_equal(a.data.qpos, b.data.qpos)
+
+
+def test_restore_refuses_a_snapshot_of_another_model():
+    snap = RoverSim(StepTerrain(height=0.25), actuation="passive").snapshot()
+    rocker = RoverSim(StepTerrain(height=0.25), actuation="passive", rover="rocker-bogie")
+    with pytest.raises(ValueError, match="different sizes"):
+        rocker.restore(snap)

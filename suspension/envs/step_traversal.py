@@ -14,6 +14,11 @@ is ``act_distance`` from the face (the paper's "threshold distance from the
 obstacle" at which the agent starts acting); only then does the first
 observation reach the agent. From there the policy acts at every 50 Hz control
 step, closed loop, unlike the paper's once-per-episode scripted sequence.
+The run-up never reaches the step, so its physics is the same at every height:
+the env simulates it once and later resets restore its end state and replay
+its clean IMU samples through the new episode's noise and estimator
+(``reuse_approach``; the same numbers bit for bit, at about a third of the
+reset's cost).
 The :class:`~suspension.controllers.sac.SacController` adapter applies the same
 rule in the harness (links at rest while the face is farther than
 ``act_distance``), so training and evaluation see the same task.
@@ -80,7 +85,8 @@ from suspension.evaluation import harness
 from suspension.evaluation.scenario import PAPER_STEPS, Scenario
 from suspension.loop import ClosedLoop
 from suspension.settings import check_choice, check_range
-from suspension.sim.rover import SPEED_RANGE, RoverSim, SimulationError
+from suspension.sim.rover import SPEED_RANGE, RoverSim, SimSnapshot, SimulationError
+from suspension.sim.scene import WHEEL_RADIUS
 from suspension.sim.terrain import APPROACH_RANGE, STEP_HEIGHT_RANGE, Face, StepTerrain
 
 ENV_ID = "suspension/StepTraversal-v0"
@@ -100,6 +106,18 @@ STALL_DISTANCE = 0.05
 """Forward travel, m, below which ``stall_steps`` steps count as a stall (shaped reward)."""
 MAX_APPROACH_STEPS = 5000
 """Safety bound on the hands-off approach (the rover covers 20 m at 0.2 m/s in it)."""
+APPROACH_CLEARANCE = 0.05
+"""A run-up is reused only if no wheel came closer than this to the face, m (then the step's height
+cannot have touched it)."""
+
+
+@dataclass(frozen=True)
+class _RunUp:
+    """The hands-off run-up, identical for every step height: where it ends and what the IMU read."""
+
+    end: SimSnapshot
+    imu: NDArray[np.float64]
+    """The run-up's clean IMU samples, shape (n, 6), replayed through the episode's own noise."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +173,9 @@ class EnvSettings:
     """Weights of the shaped reward."""
     stall_steps: int = 100
     """Shaped reward only: end the episode (-50) after this many steps without progress (0: never)."""
+    reuse_approach: bool = True
+    """Record the first reset's hands-off run-up and restore it at later resets instead of simulating it
+    again (same numbers bit for bit, as the step is not reached in it; only the IMU noise is replayed)."""
 
     def __post_init__(self) -> None:
         check_choice("reward", self.reward, REWARDS)
@@ -242,6 +263,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self._scenario = Scenario(approach=self.settings.approach, speed=self.settings.speed)
         self._loop: ClosedLoop | None = None
+        self._approach: _RunUp | None = None
         self._height = float("nan")
         self._face: Face | None = None
         self._steps = 0
@@ -269,22 +291,43 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             height = float(self.np_random.uniform(*s.height_range))
         noise_seed = int(self.np_random.integers(0, 2**31 - 1))
         sim = RoverSim(StepTerrain(height=height, approach=s.approach), self._scenario.plant(), actuation="servo")
-        self._loop = ClosedLoop(sim, imu_noise=s.imu_noise, estimator=s.estimator)
-        obs = self._loop.reset(seed=noise_seed, speed=s.speed)
-        faces = sim.faces()
-        self._face = faces[0]
+        self._loop = loop = ClosedLoop(sim, imu_noise=s.imu_noise, estimator=s.estimator)
+        obs = loop.reset(seed=noise_seed, speed=s.speed)
+        self._face = sim.faces()[0]
         self._height = height
-        rest = np.zeros(4)
-        for _ in range(MAX_APPROACH_STEPS):
-            if obs.distance <= s.act_distance:
-                break
-            obs = self._loop.step(rest)
+        if self._approach is not None:
+            # Same run-up physics as recorded; only this episode's IMU noise is new.
+            sim.restore(self._approach.end)
+            loop.sense(self._approach.imu)
+            obs = loop.observation()
+        else:
+            obs = self._drive_up(loop, obs)
         self._steps = 0
         self._prev_action = np.zeros(4)
         self._x = float(sim.chassis_position()[0])
         self._xs = [self._x]
         self._peak_pitch = 0.0
         return observation_vector(obs, s.observation), {"height": height, "noise_seed": noise_seed}
+
+    def _drive_up(self, loop: ClosedLoop, obs: Observation) -> Observation:
+        """Drive hands-off to ``act_distance``; record the run-up for later resets if the face stayed clear."""
+        s, sim = self.settings, loop.sim
+        assert self._face is not None
+        rest = np.zeros(4)
+        record: list[NDArray[np.float64]] = []
+        clear = True
+        for _ in range(MAX_APPROACH_STEPS):
+            if obs.distance <= s.act_distance:
+                break
+            clean = sim.step(rest, loop.speed).imu
+            loop.sense(clean)
+            obs = loop.observation()
+            record.append(clean)
+            lead = float(sim.wheel_positions()[:, 0].max()) + WHEEL_RADIUS
+            clear = clear and lead < self._face.x - APPROACH_CLEARANCE
+        if s.reuse_approach and clear and record:
+            self._approach = _RunUp(end=sim.snapshot(), imu=np.concatenate(record))
+        return obs
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """Apply one action for one control period."""

@@ -82,6 +82,7 @@ Cost: one filterpy ``predict`` and ``update`` per sample with preallocated
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -135,8 +136,14 @@ class KalmanSettings:
 
 
 def load_settings(path: str | Path | None = None) -> KalmanSettings:
-    """Settings from ``path`` (default :data:`CONFIG`)."""
-    return load_yaml(KalmanSettings, path or CONFIG)
+    """Settings from ``path`` (default :data:`CONFIG`, parsed once per process)."""
+    return load_yaml(KalmanSettings, path) if path is not None else _default_settings()
+
+
+@functools.lru_cache(maxsize=1)
+def _default_settings() -> KalmanSettings:
+    # Every episode builds a filter; the shipped file does not change under a running process.
+    return load_yaml(KalmanSettings, CONFIG)
 
 
 def tilt_from_accel(ax: float, ay: float, az: float) -> tuple[float, float]:

@@ -23,6 +23,7 @@ one call.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -43,6 +44,21 @@ def rot_y(theta: ArrayLike, v: ArrayLike) -> Array:
     c, s = np.cos(th), np.sin(th)
     x, z = v[..., 0], v[..., 1]
     return np.stack([c * x + s * z, -s * x + c * z], axis=-1)
+
+
+def _knee_of(d: Array, len_front: float, len_rear: float) -> Array:
+    """Distance of the middle axle from the line BD for |BD| = ``d`` (NaN where the circles miss)."""
+    a = (len_front**2 - len_rear**2 + d**2) / (2 * d)
+    with np.errstate(invalid="ignore"):
+        return np.asarray(np.sqrt(len_front**2 - a**2))
+
+
+@functools.lru_cache(maxsize=32)
+def _reachable_bd(len_front: float, len_rear: float, min_knee: float) -> tuple[float, float]:
+    """The interval of |BD| whose knee is at least ``min_knee`` (cached: every sim build asks again)."""
+    d = np.linspace(abs(len_front - len_rear), len_front + len_rear, 200001)[1:-1]
+    ok = np.flatnonzero(_knee_of(d, len_front, len_rear) >= min_knee)
+    return float(d[ok[0]]), float(d[ok[-1]])
 
 
 @dataclass(frozen=True)
@@ -75,6 +91,16 @@ class FiveBarGeometry:
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
         mujoco.mj_kinematics(model, data)
+        return cls.from_data(data, side)
+
+    @classmethod
+    def from_data(cls, data: mujoco.MjData, side: str = "left") -> FiveBarGeometry:
+        """Read one side from a rover's data posed at the ``home`` keyframe, kinematics computed.
+
+        Args:
+            data: The rover's data after ``mj_resetDataKeyframe`` (home) and ``mj_kinematics``.
+            side: ``"left"`` or ``"right"``.
+        """
         origin = data.body("chassis").xpos.copy()
         rot = data.body("chassis").xmat.reshape(3, 3).copy()
 
@@ -133,17 +159,10 @@ class FiveBar:
         self._ang_bc0 = float(np.arctan2(*(self._C0 - self._B0)[::-1]))
         self._ang_dc0 = float(np.arctan2(*(self._C0 - self._D0)[::-1]))
         # The knee height depends on |BD| alone, so the reachable set is an
-        # interval of |BD|: found once here, then each check is a few flops.
-        d = np.linspace(abs(self.len_front - self.len_rear), self.len_front + self.len_rear, 200001)[1:-1]
-        ok = np.flatnonzero(self._knee_of(d) >= min_knee)
-        self.bd_min, self.bd_max = float(d[ok[0]]), float(d[ok[-1]])
+        # interval of |BD|: found once per geometry, then each check is a few flops.
+        self.bd_min, self.bd_max = _reachable_bd(self.len_front, self.len_rear, min_knee)
         self._ba = (self._B0 - self._A).tolist()
         self._de = (self._D0 - self._E).tolist()
-
-    def _knee_of(self, d: Array) -> Array:
-        a = (self.len_front**2 - self.len_rear**2 + d**2) / (2 * d)
-        with np.errstate(invalid="ignore"):
-            return np.asarray(np.sqrt(self.len_front**2 - a**2))
 
     def _bd(self, tf: float, tr: float) -> float:
         """|BD| for scalar angles, with math rather than numpy (it runs every control step)."""
@@ -198,8 +217,9 @@ class FiveBar:
         unreachable, shrunk towards the rest pose along the line joining them
         (bisection to 1e-4 of the way).
         """
-        tf = float(np.clip(theta_f, -limit, limit))
-        tr = float(np.clip(theta_r, -limit, limit))
+        # min/max rather than np.clip: this runs twice per control step and np.clip on scalars is slow.
+        tf = min(max(float(theta_f), -limit), limit)
+        tr = min(max(float(theta_r), -limit), limit)
         if self._reachable_scalar(tf, tr, limit):
             return tf, tr
         lo, hi = 0.0, 1.0

@@ -73,6 +73,18 @@ class StepResult:
     """Link-angle targets actually applied after clipping (None when passive)."""
 
 
+@dataclass(frozen=True)
+class SimSnapshot:
+    """The state :meth:`RoverSim.restore` continues from."""
+
+    data: mujoco.MjData
+    """A full copy of the MjData (derived quantities and solver warm start included)."""
+    integral: Array
+    """The servos' integrated angle errors, rad s."""
+    targets: Array
+    """The last applied link targets, rad."""
+
+
 def euler_from_xmat(xmat: ArrayLike) -> tuple[float, float, float]:
     """(pitch nose-up, roll left-up, yaw left) of a 3x3 body-to-world rotation."""
     r = np.asarray(xmat, dtype=float).reshape(3, 3)
@@ -129,7 +141,9 @@ class RoverSim:
                 (m.site("closure_front_left").id, m.site("closure_rear_left").id),
                 (m.site("closure_front_right").id, m.site("closure_rear_right").id),
             ]
-            self.fivebar = {side: FiveBar(FiveBarGeometry.from_model(m, side)) for side in ("left", "right")}
+            mujoco.mj_resetDataKeyframe(m, self.data, self._key)
+            mujoco.mj_kinematics(m, self.data)
+            self.fivebar = {side: FiveBar(FiveBarGeometry.from_data(self.data, side)) for side in ("left", "right")}
         else:
             # No control links: the link reads are zeros, and there is no loop to close.
             self._link_qpos = self._link_dof = self._servo = np.zeros(0, dtype=int)
@@ -165,18 +179,43 @@ class RoverSim:
         mujoco.mj_forward(self.model, self.data)
         self._warnings = self._warning_count()
 
+    def snapshot(self) -> SimSnapshot:
+        """A copy of the whole simulation state (MjData and the servo integrators), for :meth:`restore`."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(data, self.model, self.data)
+        return SimSnapshot(data=data, integral=self._integral.copy(), targets=self._last_targets().copy())
+
+    def restore(self, snapshot: SimSnapshot) -> None:
+        """Continue from ``snapshot``, bit for bit as if this sim had run to it.
+
+        The snapshot may come from another sim whose model has the same sizes
+        (the same rover on terrain with the same geoms, differently placed): the
+        caller vouches that the difference did not touch the state (e.g. an
+        obstacle the rover has not reached yet).
+
+        Raises:
+            ValueError: If the snapshot's model sizes differ from this model's.
+        """
+        src = snapshot.data.model
+        sizes = ("nq", "nv", "nu", "na", "nbody", "ngeom", "nsite", "nsensordata", "neq", "nkey")
+        diff = [n for n in sizes if getattr(src, n) != getattr(self.model, n)]
+        if diff:
+            raise ValueError(f"snapshot is from a model with different sizes ({', '.join(diff)})")
+        mujoco.mj_copyData(self.data, self.model, snapshot.data)
+        self._integral[:] = snapshot.integral
+        self._targets = snapshot.targets.copy()
+        self._warnings = self._warning_count()
+
     def clip_links(self, targets: ArrayLike) -> Array:
         """Clip four link-angle targets (paper order) into limits and the reachable set."""
         if not self.fivebar:
             raise ValueError(f"the {self.rover} rover has no control links to command")
-        t = np.asarray(targets, dtype=float).reshape(4)
-        if not np.all(np.isfinite(t)):
-            raise ValueError(f"link targets must be finite, got {t.tolist()}")
-        out = np.empty(4)
-        for side, (rear, front) in (("left", (0, 2)), ("right", (1, 3))):
-            tf, tr = self.fivebar[side].clip(t[front], t[rear], LINK_LIMIT)
-            out[front], out[rear] = tf, tr
-        return out
+        t = np.asarray(targets, dtype=float).reshape(4).tolist()
+        if not all(map(math.isfinite, t)):
+            raise ValueError(f"link targets must be finite, got {t}")
+        left_f, left_r = self.fivebar["left"].clip(t[2], t[0], LINK_LIMIT)
+        right_f, right_r = self.fivebar["right"].clip(t[3], t[1], LINK_LIMIT)
+        return np.array([left_r, right_r, left_f, right_f])
 
     def step(self, link_targets: ArrayLike | None = None, wheel_speed: float = 0.7) -> StepResult:
         """Advance one control period.
@@ -223,7 +262,7 @@ class RoverSim:
 
     def _check_health(self) -> None:
         d = self.data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise SimulationError(f"non-finite state at t={d.time:.3f} s")
         count = self._warning_count()
         if count > self._warnings:

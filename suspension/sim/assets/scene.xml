@@ -13,7 +13,8 @@
   </visual>
 
   <asset>
-    <texture type="skybox" builtin="gradient" rgb1="0.55 0.35 0.25" rgb2="0.1 0.05 0.03" width="256" height="256"/>
+    <!-- A smooth gradient needs few texels; at 256 its generation was 90% of every compile (5 ms). -->
+    <texture type="skybox" builtin="gradient" rgb1="0.55 0.35 0.25" rgb2="0.1 0.05 0.03" width="64" height="64"/>
     <texture type="2d" name="groundplane" builtin="checker" mark="edge" rgb1="0.62 0.45 0.33"
              rgb2="0.55 0.4 0.3" markrgb="0.4 0.3 0.2" width="300" height="300"/>
     <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="4 4" reflectance="0"/>
