@@ -3,7 +3,8 @@
 Prints a table and exits non-zero when a named target is missed:
 
 * env steps/s, single process (random actions, resets included, median of repeats): >= 1,500
-  (the shipped policy's task settings, read from ``sac_step.json``; ``env.step`` alone is printed too);
+  (the shipped policy's task settings, read from ``sac_step.json``; ``env.step`` alone and the
+  cost of a reset are printed too);
 * env steps/s, vectorised (SubprocVecEnv over the cores): reported;
 * wall time of the shipped policy's own training command (read from
   ``suspension/controllers/policies/sac_step.json``) until its periodic
@@ -47,28 +48,30 @@ def shipped_env_kwargs() -> dict:
     return to_dict(from_mapping(EnvSettings, env))
 
 
-def single_env_rate(steps: int, repeats: int) -> tuple[float, float]:
+def single_env_rate(steps: int, repeats: int) -> tuple[float, float, float]:
     from suspension.envs import StepTraversalEnv
 
-    rates, step_only = [], []
+    rates, step_only, reset_ms = [], [], []
     for rep in range(repeats):
         env = StepTraversalEnv(**shipped_env_kwargs())
         env.reset(seed=rep)
         rng = np.random.default_rng(rep)
         actions = rng.uniform(-1, 1, (steps, 4)).astype(np.float32)
         t0 = time.perf_counter()
-        resets = 0.0
+        resets, n_resets = 0.0, 0
         for a in actions:
             _, _, term, trunc, _ = env.step(a)
             if term or trunc:
                 r0 = time.perf_counter()
                 env.reset()
                 resets += time.perf_counter() - r0
-        # Resets (rebuild + hands-off run-up) are part of training's cost: the target counts them.
+                n_resets += 1
+        # Resets (rebuild + run-up) are part of training's cost: the target counts them.
         wall = time.perf_counter() - t0
         rates.append(steps / wall)
         step_only.append(steps / (wall - resets))
-    return statistics.median(rates), statistics.median(step_only)
+        reset_ms.append(1000.0 * resets / max(n_resets, 1))
+    return statistics.median(rates), statistics.median(step_only), statistics.median(reset_ms)
 
 
 def vec_env_rate(n_envs: int, steps: int, repeats: int) -> float:
@@ -115,6 +118,8 @@ def time_to_quality(out: Path) -> tuple[float | None, float, dict]:
     subprocess.run(cmd, check=True)
     total = time.perf_counter() - t0
     reached = None
+    # Evaluation times count from the start of learning: the demonstrations and cloning before it are added.
+    before = float(json.loads((out / "config.json").read_text()).get("demonstrations", {}).get("wall_s", 0.0))
     # Evaluations while the actor is frozen score the cloned demonstrator, not the learner: skipped.
     frozen_until = int(meta["config"]["train"].get("actor_freeze_steps", 0))
     with (out / "evaluations.csv").open() as fh:
@@ -125,7 +130,7 @@ def time_to_quality(out: Path) -> tuple[float | None, float, dict]:
                 int(row["n_crossed"]) == n_heights
                 and float(row["worst_peak_pitch_deg"]) <= shipped_worst + QUALITY_TOLERANCE_DEG
             ):
-                reached = float(row["wall_s"])
+                reached = before + float(row["wall_s"])
                 break
     return reached, total, {"shipped_worst_peak_deg": shipped_worst}
 
@@ -138,7 +143,7 @@ def main() -> int:
     p.add_argument("--n-envs", type=int, default=os.cpu_count() or 2)
     args = p.parse_args()
 
-    single, step_only = single_env_rate(args.steps, args.repeats)
+    single, step_only, reset_ms = single_env_rate(args.steps, args.repeats)
     vec = vec_env_rate(args.n_envs, args.steps, args.repeats)
     rows = [
         (
@@ -148,6 +153,7 @@ def main() -> int:
             single >= TARGET_ENV_STEPS_PER_S,
         ),
         ("env.step calls/s alone, resets excluded (median)", f"{step_only:,.0f}", "-", True),
+        ("env.reset, ms (median; the run-up is simulated once, then restored)", f"{reset_ms:.1f}", "-", True),
         (f"env steps/s, {args.n_envs} subprocess envs (median)", f"{vec:,.0f}", f"ratio {vec / single:.2f}x", True),
     ]
     if not args.skip_train:

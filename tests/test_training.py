@@ -55,7 +55,9 @@ def test_demonstrations_fill_the_buffer_and_cloning_fits_them() -> None:
         assert model.replay_buffer.size() * 2 == stats["transitions"]
         acts = model.replay_buffer.actions[: model.replay_buffer.size()]
         assert np.all(np.abs(acts) <= 1.0) and np.abs(acts).max() > 0.1  # the pid moved its links
-        obs = torch.as_tensor(model.replay_buffer.observations[: model.replay_buffer.size()].reshape(-1, 4))
+        obs = torch.as_tensor(
+            model.replay_buffer.observations[: model.replay_buffer.size()].reshape(-1, model.observation_space.shape[0])
+        )
         target = torch.as_tensor(acts.reshape(-1, 4))
         with torch.no_grad():
             before = float(torch.mean((model.actor(obs, deterministic=True) - target) ** 2))
@@ -86,7 +88,7 @@ def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path) -> No
     model = load_model(tmp_path / "final_model.zip")
     ctrl = SacController(str(tmp_path / "final_model.zip"))
     assert ctrl.act_distance == 1.0  # read from the run's config.json
-    action, _ = model.predict(np.zeros(4, dtype=np.float32), deterministic=True)
+    action, _ = model.predict(np.zeros(model.observation_space.shape, dtype=np.float32), deterministic=True)
     assert action.shape == (4,) and np.all(np.abs(action) <= 1.0)
 
 
@@ -147,3 +149,40 @@ def test_unknown_demo_controller_is_refused() -> None:
     cfg = load_config("sac")
     with pytest.raises(SettingsError, match=r"demo_controller='nope'.*pid"):
         override(cfg, train={"demo_controller": "nope"})
+
+
+def test_actor_learning_rate_holds_through_updates_and_the_model_reloads(tmp_path: Path) -> None:
+    from suspension.training.train import build_model, make_vec_env
+
+    cfg = _tiny("sac")
+    cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, actor_learning_rate=3e-5))
+    env = make_vec_env(cfg)
+    try:
+        model = build_model("sac", cfg, env, None)
+        model.learn(total_timesteps=200)
+        assert model.actor.optimizer.param_groups[0]["lr"] == 3e-5
+        assert model.critic.optimizer.param_groups[0]["lr"] == cfg.algo.learning_rate
+        model.save(tmp_path / "m.zip")
+    finally:
+        env.close()
+    assert type(load_model(tmp_path / "m.zip")).__name__ == "SAC"
+
+
+def test_actor_learning_rate_out_of_range_is_refused() -> None:
+    from suspension.training.config import SacHyper
+
+    with pytest.raises(SettingsError, match="actor learning rate"):
+        SacHyper(actor_learning_rate=5.0)
+
+
+def test_periodic_evaluation_runs_every_seed_of_every_height() -> None:
+    from suspension.training.train import eval_score, evaluate_model
+
+    cfg = load_config("sac")
+    rows = evaluate_model(load_model(shipped_policy_path()), cfg, (0.26, 0.30), 1000, episodes=2)
+    assert [(r["height"], r["seed"]) for r in rows] == [(0.26, 1000), (0.26, 1001), (0.30, 1000), (0.30, 1001)]
+    single = evaluate_model(load_model(shipped_policy_path()), cfg, (0.30,), 1001)
+    assert single[0]["peak_pitch_deg"] == rows[3]["peak_pitch_deg"]  # the same episode either way
+    assert eval_score(rows) == 100.0 * sum(r["crossed"] for r in rows) - max(
+        r["peak_pitch_deg"] for r in rows if r["crossed"]
+    )

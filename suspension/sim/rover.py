@@ -127,6 +127,10 @@ class RoverSim:
         self._chassis = m.body("chassis").id
         self._imu_gyro = self._sensor_slice("imu_gyro")
         self._imu_accel = self._sensor_slice("imu_accel")
+        # One copy per IMU sample when the two sensors sit side by side (as rover.xml declares them).
+        self._imu_both = (
+            slice(self._imu_gyro.start, self._imu_accel.stop) if self._imu_gyro.stop == self._imu_accel.start else None
+        )
         self._drive = np.array([m.actuator(a).id for a in DRIVES])
         self._wheel_body = np.array([m.body(w).id for w in WHEELS])
         self._wheel_geom = np.array([m.geom(w).id for w in WHEELS])
@@ -238,19 +242,25 @@ class RoverSim:
             error = targets - d.qpos[self._link_qpos]
             ki, kp = self.physics.servo_ki, self.physics.servo_kp
             self._integral += error * self.physics.control_dt
+            # maximum/minimum with out= rather than np.clip: the same values, a third of the cost per step.
             if ki > 0.0:
                 lim = self.physics.servo_integral_limit / ki
-                np.clip(self._integral, -lim, lim, out=self._integral)
+                np.minimum(np.maximum(self._integral, -lim, out=self._integral), lim, out=self._integral)
             offset = (ki / kp) * self._integral if kp > 0.0 else 0.0
-            d.ctrl[self._servo] = np.clip(targets + offset, -LINK_LIMIT, LINK_LIMIT)
+            cmd = targets + offset
+            d.ctrl[self._servo] = np.minimum(np.maximum(cmd, -LINK_LIMIT, out=cmd), LINK_LIMIT, out=cmd)
             self._targets = targets
             applied = targets
         n_imu = self.physics.imu_per_control
         imu = np.empty((n_imu, 6))
+        both = self._imu_both
         for k in range(n_imu):
             mujoco.mj_step(self.model, d, nstep=self._imu_every)
-            imu[k, :3] = d.sensordata[self._imu_gyro]
-            imu[k, 3:] = d.sensordata[self._imu_accel]
+            if both is not None:
+                imu[k] = d.sensordata[both]
+            else:
+                imu[k, :3] = d.sensordata[self._imu_gyro]
+                imu[k, 3:] = d.sensordata[self._imu_accel]
         self._check_health()
         return StepResult(imu=imu, applied=applied)
 

@@ -40,6 +40,9 @@ class SacHyper:
 
     learning_rate: float = 1e-3
     """Adam learning rate of actor, critics and temperature."""
+    actor_learning_rate: float = 0.0
+    """The actor's own rate during reinforcement learning (0: ``learning_rate``): a smaller one fine-tunes a
+    cloned actor by small steps while the critics still learn at ``learning_rate``."""
     buffer_size: int = 300_000
     """Replay buffer capacity, transitions."""
     learning_starts: int = 2_000
@@ -68,6 +71,8 @@ class SacHyper:
 
     def __post_init__(self) -> None:
         _check_common(self)
+        if self.actor_learning_rate:
+            check_range("actor learning rate", self.actor_learning_rate, 1e-7, 1.0)
         check_range("tau", self.tau, 0.0, 1.0)
         check_range("sde sample freq", self.sde_sample_freq, -1, 100_000)
         check_range("learning starts", self.learning_starts, 0, 10_000_000)
@@ -200,6 +205,8 @@ class TrainSettings:
     """Held-out step heights of the periodic evaluation, m."""
     eval_seed: int = 1000
     """Noise seed of the periodic evaluation (away from the harness's seeds 0, 1, 2)."""
+    eval_episodes: int = 1
+    """Episodes per held-out height in each evaluation, noise seeds ``eval_seed`` up (more: a steadier score)."""
     torch_threads: int = 1
     """Torch intra-op threads (small MLPs train fastest on one)."""
     demo_controller: str = ""
@@ -234,6 +241,7 @@ class TrainSettings:
         check_range("n_envs", self.n_envs, 1, 64)
         check_range("eval freq", self.eval_freq, 1, 1_000_000_000)
         check_range("eval seed", self.eval_seed, 0, 2**31 - 1)
+        check_range("eval episodes", self.eval_episodes, 1, 1000)
         check_range("torch threads", self.torch_threads, 1, 64)
         for h in self.eval_heights:
             check_range("eval height", h, 0.05, 0.45, unit="m")

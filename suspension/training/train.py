@@ -102,7 +102,8 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
     }
     if algo == "sac":
         ent: float | str = h.ent_coef if h.ent_coef.startswith("auto") else float(h.ent_coef)
-        return sb3.SAC(
+        sac_cls = _sac_with_actor_rate(h.actor_learning_rate) if h.actor_learning_rate else sb3.SAC
+        return sac_cls(
             "MlpPolicy",
             ent_coef=ent,
             use_sde=h.use_sde,
@@ -117,8 +118,26 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
     return sb3.DDPG("MlpPolicy", action_noise=noise, **off, **common)
 
 
-def evaluate_model(model: Any, cfg: Any, heights: tuple[float, ...], seed: int) -> list[dict[str, Any]]:
-    """Run the deterministic policy in the evaluation harness on each height (default scenario otherwise)."""
+def _sac_with_actor_rate(rate: float) -> Any:
+    """SB3's SAC with the actor's optimiser held at ``rate`` (SB3 sets one rate on every optimiser each update)."""
+    import stable_baselines3 as sb3
+
+    class SAC(sb3.SAC):
+        def _update_learning_rate(self, optimizers: Any) -> None:
+            super()._update_learning_rate(optimizers)
+            for group in self.actor.optimizer.param_groups:
+                group["lr"] = rate
+
+    return SAC
+
+
+def evaluate_model(
+    model: Any, cfg: Any, heights: tuple[float, ...], seed: int, episodes: int = 1
+) -> list[dict[str, Any]]:
+    """Run the deterministic policy in the evaluation harness on each height (default scenario otherwise).
+
+    Each height gets ``episodes`` episodes with noise seeds ``seed``, ``seed + 1``, ...; one row per episode.
+    """
     from suspension.controllers.sac import SacController
     from suspension.evaluation.harness import run_episode
     from suspension.evaluation.scenario import Scenario
@@ -127,8 +146,10 @@ def evaluate_model(model: Any, cfg: Any, heights: tuple[float, ...], seed: int) 
     rows = []
     for h in heights:
         scen = Scenario(step_height=h, speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, seed=seed)
-        m = run_episode(ctrl, scen, seed).metrics
-        rows.append({"height": h, "crossed": bool(m["crossed"]), "peak_pitch_deg": float(m["peak_pitch_deg"])})
+        for k in range(episodes):
+            m = run_episode(ctrl, scen, seed + k).metrics
+            row = {"height": h, "crossed": bool(m["crossed"]), "peak_pitch_deg": float(m["peak_pitch_deg"])}
+            rows.append(row if episodes == 1 else {**row, "seed": seed + k})
     return rows
 
 
@@ -218,7 +239,8 @@ def _callbacks(algo: str, cfg: Any, out: Path, total: int, demos: Any = None) ->
                 self.lw.writerow([self.num_timesteps, *(v.get(f"train/{k}", "") for k in keys)])
 
         def evaluate(self) -> None:
-            rows = evaluate_model(self.model, cfg, cfg.train.eval_heights, cfg.train.eval_seed)
+            t = cfg.train
+            rows = evaluate_model(self.model, cfg, t.eval_heights, t.eval_seed, t.eval_episodes)
             score = eval_score(rows)
             crossed = [r for r in rows if r["crossed"]]
             worst = max((r["peak_pitch_deg"] for r in crossed), default=float("nan"))

@@ -1,15 +1,19 @@
 # Soft Actor-Critic on suspension/StepTraversal-v0: the shipped policy's configuration.
 algo:
-  learning_rate: 0.001
+  # Critics learn at 3e-4, the cloned actor by small steps (3e-5). Every setting tried, this one too,
+  # improves the clone in the first 2,500 steps after the freeze and then loses the climb (README):
+  # the best periodic evaluation is the policy kept.
+  learning_rate: 0.0003
+  actor_learning_rate: 0.00003
   buffer_size: 300000
   learning_starts: 2000
   batch_size: 256
   tau: 0.01
   gamma: 0.99
   # 64 steps per env per rollout with one gSDE noise draw: exploration holds a state-dependent
-  # pose schedule for 1.3 s instead of averaging 50 Hz noise away; 64 gradient steps per rollout.
+  # pose schedule for 1.3 s instead of averaging 50 Hz noise away; 16 gradient steps per rollout.
   train_freq: 64
-  gradient_steps: 64
+  gradient_steps: 16
   # A small initial entropy coefficient: the default 1.0 would wash out the cloned behaviour first.
   ent_coef: auto_0.02
   net_arch: [128, 128]
@@ -18,17 +22,20 @@ algo:
   use_sde_at_warmup: true
 env:
   reward: shaped
-  observation: paper
+  # The paper's four values plus link angles and rates: the servo state the policy acts through.
+  observation: full
   height_range: [0.25, 0.32]
   # Shorter than the harness's 3 m: the hands-off run-up to act_distance is all the
   # rover needs to reach speed, and it costs sim time, not learning.
   approach: 1.5
   act_distance: 1.2
 train:
-  timesteps: 40000
+  timesteps: 20000
   seed: 0
   n_envs: 2
-  eval_freq: 5000
+  eval_freq: 2500
+  # Three noise seeds per held-out height: one episode per height picked lucky checkpoints.
+  eval_episodes: 3
   eval_heights: [0.26, 0.29, 0.32]
   eval_seed: 1000
   # Learning from demonstrations (suspension/training/demos.py): 50 pid episodes on training
