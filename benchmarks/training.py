@@ -48,10 +48,10 @@ def shipped_env_kwargs() -> dict:
     return to_dict(from_mapping(EnvSettings, env))
 
 
-def single_env_rate(steps: int, repeats: int) -> tuple[float, float, float]:
+def single_env_rate(steps: int, repeats: int) -> tuple[float, float, float, float]:
     from suspension.envs import StepTraversalEnv
 
-    rates, step_only, reset_ms = [], [], []
+    rates, step_only, reset_ms, lengths = [], [], [], []
     for rep in range(repeats):
         env = StepTraversalEnv(**shipped_env_kwargs())
         env.reset(seed=rep)
@@ -71,7 +71,9 @@ def single_env_rate(steps: int, repeats: int) -> tuple[float, float, float]:
         rates.append(steps / wall)
         step_only.append(steps / (wall - resets))
         reset_ms.append(1000.0 * resets / max(n_resets, 1))
-    return statistics.median(rates), statistics.median(step_only), statistics.median(reset_ms)
+        lengths.append(steps / max(n_resets, 1))
+    med = statistics.median
+    return med(rates), med(step_only), med(reset_ms), med(lengths)
 
 
 def vec_env_rate(n_envs: int, steps: int, repeats: int) -> float:
@@ -143,7 +145,7 @@ def main() -> int:
     p.add_argument("--n-envs", type=int, default=os.cpu_count() or 2)
     args = p.parse_args()
 
-    single, step_only, reset_ms = single_env_rate(args.steps, args.repeats)
+    single, step_only, reset_ms, length = single_env_rate(args.steps, args.repeats)
     vec = vec_env_rate(args.n_envs, args.steps, args.repeats)
     rows = [
         (
@@ -154,6 +156,7 @@ def main() -> int:
         ),
         ("env.step calls/s alone, resets excluded (median)", f"{step_only:,.0f}", "-", True),
         ("env.reset, ms (median; the run-up is simulated once, then restored)", f"{reset_ms:.1f}", "-", True),
+        ("random-action episode length, steps (median)", f"{length:.0f}", "-", True),
         (f"env steps/s, {args.n_envs} subprocess envs (median)", f"{vec:,.0f}", f"ratio {vec / single:.2f}x", True),
     ]
     if not args.skip_train:

@@ -127,10 +127,6 @@ class RoverSim:
         self._chassis = m.body("chassis").id
         self._imu_gyro = self._sensor_slice("imu_gyro")
         self._imu_accel = self._sensor_slice("imu_accel")
-        # One copy per IMU sample when the two sensors sit side by side (as rover.xml declares them).
-        self._imu_both = (
-            slice(self._imu_gyro.start, self._imu_accel.stop) if self._imu_gyro.stop == self._imu_accel.start else None
-        )
         self._drive = np.array([m.actuator(a).id for a in DRIVES])
         self._wheel_body = np.array([m.body(w).id for w in WHEELS])
         self._wheel_geom = np.array([m.geom(w).id for w in WHEELS])
@@ -242,7 +238,7 @@ class RoverSim:
             error = targets - d.qpos[self._link_qpos]
             ki, kp = self.physics.servo_ki, self.physics.servo_kp
             self._integral += error * self.physics.control_dt
-            # maximum/minimum with out= rather than np.clip: the same values, a third of the cost per step.
+            # maximum/minimum with out= rather than np.clip: the same values, cheaper on 4-vectors every step.
             if ki > 0.0:
                 lim = self.physics.servo_integral_limit / ki
                 np.minimum(np.maximum(self._integral, -lim, out=self._integral), lim, out=self._integral)
@@ -253,14 +249,10 @@ class RoverSim:
             applied = targets
         n_imu = self.physics.imu_per_control
         imu = np.empty((n_imu, 6))
-        both = self._imu_both
         for k in range(n_imu):
             mujoco.mj_step(self.model, d, nstep=self._imu_every)
-            if both is not None:
-                imu[k] = d.sensordata[both]
-            else:
-                imu[k, :3] = d.sensordata[self._imu_gyro]
-                imu[k, 3:] = d.sensordata[self._imu_accel]
+            imu[k, :3] = d.sensordata[self._imu_gyro]
+            imu[k, 3:] = d.sensordata[self._imu_accel]
         self._check_health()
         return StepResult(imu=imu, applied=applied)
 

@@ -148,8 +148,14 @@ def evaluate_model(
         scen = Scenario(step_height=h, speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, seed=seed)
         for k in range(episodes):
             m = run_episode(ctrl, scen, seed + k).metrics
-            row = {"height": h, "crossed": bool(m["crossed"]), "peak_pitch_deg": float(m["peak_pitch_deg"])}
-            rows.append(row if episodes == 1 else {**row, "seed": seed + k})
+            rows.append(
+                {
+                    "height": h,
+                    "seed": seed + k,
+                    "crossed": bool(m["crossed"]),
+                    "peak_pitch_deg": float(m["peak_pitch_deg"]),
+                }
+            )
     return rows
 
 
