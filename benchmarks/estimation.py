@@ -29,11 +29,11 @@ from suspension.controllers import make
 from suspension.estimation.base import Array, Estimate, Estimator, ImuSample
 from suspension.estimation.imu import PRESETS, ImuNoise, spec
 from suspension.estimation.kalman import AccelTiltEstimator, AttitudeKalmanFilter
-from suspension.evaluation.harness import make_loop, run_episode
+from suspension.evaluation.harness import run_episode
 from suspension.evaluation.metrics import traversal_window
-from suspension.evaluation.scenario import Scenario
-from suspension.loop import ClosedLoop
 from suspension.sim.rover import euler_from_xmat
+from suspension.task.loop import ClosedLoop, build_loop
+from suspension.task.scenario import Scenario
 
 TARGET_PRESET = "bmi088"
 TARGET_PITCH_RMS_DEG = 0.3
@@ -90,7 +90,7 @@ class SwingController:
 
 
 def record(name: str, controller, scenario: Scenario) -> Recording:  # type: ignore[no-untyped-def]
-    base = make_loop(scenario, controller.actuation)
+    base = build_loop(scenario, controller.actuation)
     loop = _Recorder(base.sim, imu_noise="ideal", estimator="truth")
     ep = run_episode(controller, scenario, scenario.seed, loop)
     tr = ep.trace

@@ -27,7 +27,7 @@ from suspension.controllers import make
 from suspension.controllers.mpc import make_mpc
 from suspension.evaluation.floor import floor_deg
 from suspension.evaluation.harness import run_episode
-from suspension.evaluation.scenario import Scenario
+from suspension.task.scenario import Scenario
 
 SOLVE_MEDIAN_US = 1000.0
 SOLVE_P99_US = 5000.0

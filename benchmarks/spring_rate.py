@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 from suspension.evaluation.harness import evaluate
-from suspension.evaluation.scenario import Scenario
 from suspension.sim.physics import PhysicsSettings
+from suspension.task.scenario import Scenario
 
 HEIGHTS = (0.25, 0.28, 0.32)
 

@@ -19,8 +19,8 @@ import sys
 import time
 
 from suspension.evaluation.parallel import Job, run_jobs
-from suspension.evaluation.scenario import Scenario
 from suspension.evaluation.sweep import Sweep
+from suspension.task.scenario import Scenario
 
 TARGET_SPEEDUP = 1.7
 

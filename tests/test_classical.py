@@ -15,8 +15,8 @@ from suspension.controllers.mpc import QP, MPCController, MPCSettings, Stages, l
 from suspension.controllers.pid import PIDSettings
 from suspension.evaluation.floor import FloorSolver, brute_force_min_pitch, climb_path, floor_deg
 from suspension.evaluation.harness import run_episode
-from suspension.evaluation.scenario import Scenario
 from suspension.settings import SettingsError
+from suspension.task.scenario import Scenario
 
 # ------------------------------------------------------------------ MPC = LQR
 
@@ -38,7 +38,7 @@ def _constant_stages(n: int, rng: np.random.Generator) -> Stages:
 
 @pytest.mark.parametrize("solver", ["osqp", "clarabel"])
 def test_unconstrained_mpc_without_preview_is_lqr(solver: str) -> None:
-    s = MPCSettings(horizon=8, solver=solver, rate_limit=100.0, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
+    s = MPCSettings(horizon=8, dt=0.02, solver=solver, rate_limit=100.0, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
     rng = np.random.default_rng(4)
     st = _constant_stages(s.horizon, rng)
     jp, jr, jc = st.J_pitch[0], st.J_roll[0], st.J_contact[0]
@@ -96,8 +96,11 @@ def test_mpc_bad_settings_are_clear_errors() -> None:
 
 
 def test_mpc_preview_is_at_least_one_second() -> None:
+    from suspension.sim.physics import PhysicsSettings
+
     s = MPCSettings.load()
-    assert s.horizon * s.dt >= 1.0
+    assert s.dt is None  # the model step is the control period the loop hands over
+    assert s.horizon * PhysicsSettings().control_dt >= 1.0
 
 
 # ------------------------------------------------------------------ PID
@@ -174,6 +177,7 @@ def test_mpc_schedule_reference_follows_the_pid_pose_schedule() -> None:
 
     ctrl = make_mpc(reference="schedule")
     obs = Observation(t=0.0, pitch=0.0, roll=0.0, pitch_rate=0.0, roll_rate=0.0, distance=0.7, obstacle_height=0.32)
+    ctrl.act(obs)  # binds the model step to obs.dt
     ref = ctrl.reference(obs)
     assert ref.shape == (ctrl.settings.horizon, 4)
     pid = PIDController()
@@ -187,7 +191,7 @@ def test_mpc_schedule_reference_follows_the_pid_pose_schedule() -> None:
 
 
 def test_tuning_cli_refuses_bad_files_before_searching(tmp_path, capsys) -> None:
-    from suspension.controllers.tuning import main as tune_main
+    from suspension.training.tuning import main as tune_main
 
     with pytest.raises(SystemExit) as exc:
         tune_main(["mpc", "--budget", "0", "--start", str(tmp_path / "missing.yaml")])

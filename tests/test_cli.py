@@ -1,15 +1,20 @@
-"""suspension-eval: formats, outputs, bad input, and the baseline check."""
+"""suspension-eval: subcommands, formats, outputs, failures shown as failures, bad input, the baseline check."""
 
 import json
 import subprocess
 import sys
+import zipfile
 
+import numpy as np
 import pytest
 
 from suspension.evaluation import baseline as bl
+from suspension.evaluation import harness
 from suspension.evaluation.cli import main
-from suspension.evaluation.metrics import METRICS
-from suspension.evaluation.scenario import Scenario
+from suspension.evaluation.harness import evaluate
+from suspension.evaluation.metrics import METRICS, TRACE_COLUMNS, csv_header
+from suspension.evaluation.report import format_table
+from suspension.task.scenario import Scenario
 
 QUICK = ["--controller", "passive", "--episodes", "1", "--step-height", "0.2", "--no-progress"]
 
@@ -24,15 +29,25 @@ def test_json_schema_is_stable(capsys):
     code, out, _ = run(capsys, "--format", "json")
     assert code == 0
     doc = json.loads(out)
-    assert set(doc) == {"schema_version", "scenario", "floor_deg", "metrics", "controllers"}
-    assert doc["schema_version"] == 1
-    assert doc["scenario"]["step_height"] == 0.2
+    assert set(doc) == {"schema_version", "scenario", "floor_deg", "metrics", "summary_over", "controllers"}
+    assert doc["schema_version"] == 2
+    assert doc["scenario"]["step_height"] == 0.2 and doc["scenario"]["terrain"] == "step"
     assert {"timestep", "friction", "contact_timeconst", "servo_kp", "spring_rate"} <= set(doc["scenario"]["physics"])
     ctrl = doc["controllers"]["passive"]
-    assert set(ctrl["summary"]) == set(METRICS)
+    assert ctrl["outcomes"] == {"crossed": 1, "stalled": 0, "flipped": 0, "overturned": 0, "timeout": 0}
+    assert set(ctrl["summary"]) == set(METRICS) - {"outcome", "failure"}
     assert set(ctrl["summary"]["peak_pitch_deg"]) == {"mean", "min", "max"}
     assert ctrl["episodes"][0]["seed"] == 0
     assert set(ctrl["episodes"][0]["metrics"]) == set(METRICS)
+    assert ctrl["episodes"][0]["metrics"]["outcome"] == "crossed"
+
+
+def test_the_default_subcommand_is_run(capsys):
+    assert main([*QUICK]) == 0
+    implicit = capsys.readouterr().out
+    assert main(["run", *QUICK]) == 0
+    explicit = capsys.readouterr().out
+    assert implicit.splitlines()[2].split()[:3] == explicit.splitlines()[2].split()[:3] == ["passive", "1/1", "-"]
 
 
 @pytest.mark.parametrize("fmt", ["table", "markdown", "csv"])
@@ -42,38 +57,94 @@ def test_text_formats(capsys, fmt):
     assert "passive" in out
     if fmt != "csv":
         assert "friction 1" in out and "spring 50 N m/rad" in out  # the plant is printed with the numbers
+        assert "figures over the episodes that crossed" in out
 
 
-def test_out_writes_json_traces_and_plots(capsys, tmp_path):
+def test_default_table_fits_120_columns_and_wide_has_every_column(capsys):
+    code, out, _ = run(capsys, "--controller", "passive,pid")
+    assert code == 0
+    table = out.split("\n\n")[0].splitlines()
+    assert max(len(line) for line in table) <= 120
+    assert table[0].split()[:3] == ["controller", "crossed", "failures"]  # success first
+    code, wide, _ = run(capsys, "--wide")
+    assert code == 0 and "est err deg" in wide and "backwards s" in wide and "est err deg" not in out
+
+
+def test_out_writes_json_traces_with_units_and_plots(capsys, tmp_path):
     out_dir = tmp_path / "res"
     code, _, _ = run(capsys, "--out", str(out_dir))
     assert code == 0
     names = sorted(p.relative_to(out_dir).as_posix() for p in out_dir.rglob("*") if p.is_file())
     assert names == ["links.png", "pitch.png", "results.json", "speed.png", "traces/passive_seed0.csv"]
     assert (out_dir / "pitch.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    header = (out_dir / "traces/passive_seed0.csv").read_text().splitlines()[0]
-    assert header.startswith("t,x,z,speed,pitch_true,roll_true")
+    lines = (out_dir / "traces/passive_seed0.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:6] == ["t_s", "x_m", "z_m", "speed_mps", "pitch_true_deg", "roll_true_deg"]
+    assert header == [csv_header(c) for c in TRACE_COLUMNS]
+    # The CSV is in the reports' units: its peak |pitch| is the table's peak pitch in degrees.
+    pitch = np.array([float(line.split(",")[4]) for line in lines[1:]])
+    doc = json.loads((out_dir / "results.json").read_text())
+    peak = doc["controllers"]["passive"]["episodes"][0]["metrics"]["peak_pitch_deg"]
+    assert np.abs(pitch).max() == pytest.approx(peak, rel=1e-4)
 
 
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--controller", "nope"], "unknown controller nope: choose from passive"),
-        (["--step-height", "0.9"], "step height=0.9 is out of range: allowed 0 to 0.45 m"),
-        (["--speed", "3"], "speed=3.0 is out of range: allowed 0.05 to 2 m/s"),
-        (["--friction", "0"], "friction=0.0 is out of range"),
-        (["--episodes", "0"], "episodes=0 is out of range: allowed 1 to 1000"),
-        (["--format", "xml"], "--format 'xml' is not valid"),
-        (["--imu-noise", "perfect"], "imu noise='perfect' is not valid"),
+        (["--controller", "nope"], "unknown nope; choose from passive"),
+        (["--step-height", "0.9"], "--step-height 0.9 is out of range: allowed 0 to 0.45 m"),
+        (["--speed", "3"], "--speed 3.0 is out of range: allowed 0.05 to 2 m/s"),
+        (["--friction", "0"], "--friction 0.0 is out of range"),
+        (["--episodes", "0"], "--episodes=0 is out of range: allowed 1 to 1000"),
+        (["--format", "xml"], "invalid choice: 'xml'"),
+        (["--imu-noise", "perfect"], "invalid choice: 'perfect'"),
+        (["--speed", "fast"], "'fast' is not a number"),
+        (["--speed", "nan"], "--speed nan is out of range"),
+        (["--jobs", "2"], "unrecognized arguments: --jobs"),  # a flag of another subcommand
+        (["--video", "x.avi"], "must end in .mp4, .gif, .png"),
+        (["--out", ""], "an empty path"),
     ],
 )
-def test_bad_input_exits_nonzero_and_writes_nothing(capsys, tmp_path, args, message):
+def test_bad_input_exits_2_without_traceback_and_writes_nothing(capsys, tmp_path, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
     out_dir = tmp_path / "never"
     code = main([*QUICK, "--out", str(out_dir), *args])
     err = capsys.readouterr().err
     assert code == 2
     assert message in err
-    assert not out_dir.exists() or not any(out_dir.iterdir())
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["sweep", "speed=0.5,0.7", "--format", "json"],
+        ["sweep", "speed=0.5,0.7", "--episodes", "7"],
+        ["sweep", "speed=0.5,0.7", "--video", "x.mp4"],
+        ["suite", "--step-height", "0.2"],
+        ["baseline", "check", "--episodes", "2"],
+        ["view", "--jobs", "2"],
+    ],
+)
+def test_a_flag_outside_its_subcommand_is_an_error(capsys, argv):
+    assert main(argv) == 2
+    assert "unrecognized arguments" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag", ["--check-baseline", "--update-baseline", "--sweep", "--suite"])
+def test_former_mode_flags_name_their_subcommand(capsys, flag):
+    assert main([flag]) == 2
+    assert "is now a subcommand" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sub", ["run", "sweep", "suite", "baseline", "video", "view"])
+def test_help_shows_defaults_and_examples(capsys, sub):
+    assert main([sub, "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "examples:" in text
+    if sub not in ("baseline",):
+        assert "(default:" in text
 
 
 def test_unwritable_out_fails_before_simulating(capsys, tmp_path):
@@ -81,7 +152,38 @@ def test_unwritable_out_fails_before_simulating(capsys, tmp_path):
     blocker.write_text("x")
     code = main([*QUICK, "--out", str(blocker / "sub")])
     assert code == 2
-    assert "is not writable" in capsys.readouterr().err
+    assert "is a file, so nothing can be created under it" in capsys.readouterr().err
+    code = main([*QUICK, "--out", "/proc/x"])
+    assert code == 2 and "not writable" in capsys.readouterr().err
+
+
+def test_interrupt_leaves_nothing_behind(capsys, tmp_path, monkeypatch):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("suspension.evaluation.cli.evaluate", interrupted)
+    out_dir = tmp_path / "res" / "deeper"
+    assert main([*QUICK, "--out", str(out_dir), "--video", str(tmp_path / "v" / "x.png")]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupt_while_writing_removes_the_partial_output(tmp_path, monkeypatch):
+    from suspension import outputs
+
+    calls = []
+    real = outputs.atomic_write
+
+    def flaky(path, data):
+        calls.append(path)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        real(path, data)
+
+    monkeypatch.setattr(outputs, "atomic_write", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        outputs.write_files(tmp_path / "new", {"a.txt": "1", "sub/b.txt": "2", "sub/c.txt": "3"})
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_console_script_exit_code():
@@ -92,7 +194,88 @@ def test_console_script_exit_code():
         check=False,
     )
     assert proc.returncode == 2
-    assert "unknown controller" in proc.stderr
+    assert "unknown nope" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_failed_episodes_are_counted_named_and_not_averaged():
+    # The rocker-bogie's middle and rear wheels stall at a 32 cm face.
+    scen = Scenario(rover="rocker-bogie")
+    res = evaluate("passive", scen, episodes=1)
+    ep = res.episodes[0]
+    assert not ep.metrics["success"] and ep.metrics["outcome"] == "stalled"
+    assert "wheels at the face" in ep.metrics["failure"]
+    assert res.outcomes["stalled"] == 1
+    assert np.isnan(res.summary["peak_pitch_deg"]["mean"])  # a failure is no figure
+    text = format_table([res], scen, None)
+    row = text.splitlines()[2].split()
+    assert row[:4] == ["passive", "0/1", "1", "stalled"] and row[4] == "-"
+    assert f"failed: passive seed 0: {ep.metrics['failure']}" in text
+
+
+def test_summary_excludes_failures_from_a_crossing_controllers_figures():
+    crossed = {**{k: 1.0 for k in METRICS}, "success": True, "peak_pitch_deg": 15.0, "outcome": "crossed"}
+    failed = {**crossed, "success": False, "peak_pitch_deg": 0.6, "outcome": "stalled"}
+    s = harness.summarise([crossed, failed])
+    assert s["peak_pitch_deg"]["mean"] == 15.0  # the stalled run's 0.6 deg is not averaged in
+    assert s["success"]["mean"] == 0.5  # but it is counted
+    assert harness.count_outcomes([crossed, failed])["stalled"] == 1
+
+
+def _sb3_zip(path, policy_module):
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("data", json.dumps({"policy_class": {"__module__": policy_module}}))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("text", "is not a stable-baselines3 model zip"),
+        ("corrupt", "is not a stable-baselines3 model zip"),
+        ("foreign", "unsupported policy class module"),
+        ("damaged", "could not be loaded as SAC"),
+    ],
+)
+def test_bad_policy_files_exit_2_naming_the_file(capsys, tmp_path, content, message):
+    path = tmp_path / "policy.zip"
+    if content == "text":
+        path.write_text("not a zip")
+    elif content == "corrupt":
+        path.write_bytes(b"PK\x03\x04" + b"\x00" * 40)
+    elif content == "foreign":
+        _sb3_zip(path, "sklearn.linear_model")
+    else:
+        _sb3_zip(path, "stable_baselines3.sac.policies")
+    code = main(["--controller", "sac", "--policy", str(path), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and str(path) in err and "Traceback" not in err
+
+
+def test_a_policy_of_the_wrong_size_is_refused(capsys, tmp_path):
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    model = SAC("MlpPolicy", gym.make("Pendulum-v1"), learning_starts=0, device="cpu")
+    model.save(tmp_path / "pendulum.zip")
+    code = main(["--controller", "sac", "--policy", str(tmp_path / "pendulum.zip"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "observation size 3 fits no observation mode" in err
+
+
+def test_a_ppo_policy_is_labelled_by_its_algorithm_and_file(capsys, tmp_path):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import suspension.envs  # noqa: F401 - registers the env
+
+    model = PPO("MlpPolicy", gym.make("suspension/StepTraversal-v0"), n_steps=64, device="cpu")
+    path = tmp_path / "ppo.zip"
+    model.save(path)
+    code = main(
+        ["--controller", "sac", "--policy", str(path), "--episodes", "1", "--step-height", "0.1", "--no-progress"]
+    )
+    out = capsys.readouterr().out
+    assert code == 0
+    assert out.splitlines()[2].startswith(f"ppo: {path}")
 
 
 def small_baseline(path, tighten=0.0, successes=None):
@@ -113,38 +296,41 @@ def small_baseline(path, tighten=0.0, successes=None):
     bl.write(path, rows, base, [0.2], 1, 0.5)
 
 
+def check(path):
+    return main(["baseline", "check", "--controller", "passive", "--file", str(path), "--no-progress"])
+
+
 def test_baseline_check_passes_on_truth_and_fails_when_tightened(capsys, tmp_path):
     path = tmp_path / "b.json"
     small_baseline(path)
-    assert main(["--controller", "passive", "--check-baseline", str(path), "--no-progress"]) == 0
+    assert check(path) == 0
     assert "All 1 rows pass" in capsys.readouterr().out
 
     small_baseline(path, tighten=2.0)
-    assert main(["--controller", "passive", "--check-baseline", str(path), "--no-progress"]) == 1
+    assert check(path) == 1
     out = capsys.readouterr().out
     assert "WORSE" in out and "| passive | 0.20 |" in out
 
     small_baseline(path, successes=0)
-    assert main(["--controller", "passive", "--check-baseline", str(path), "--no-progress"]) == 1
+    assert check(path) == 1
     assert "SUCCESS CHANGED" in capsys.readouterr().out
 
 
 def test_baseline_flags_a_controller_without_a_row(capsys, tmp_path):
     path = tmp_path / "b.json"
-    base = Scenario()
-    bl.write(path, [], base, [0.2], 1, 0.5)
-    assert main(["--controller", "passive", "--check-baseline", str(path), "--no-progress"]) == 1
+    bl.write(path, [], Scenario(), [0.2], 1, 0.5)
+    assert check(path) == 1
     assert "NO BASELINE" in capsys.readouterr().out
 
 
 def test_missing_baseline_file_is_an_error(capsys, tmp_path):
-    assert main(["--check-baseline", str(tmp_path / "none.json")]) == 2
+    assert main(["baseline", "check", "--file", str(tmp_path / "none.json")]) == 2
     assert "no such file" in capsys.readouterr().err
 
 
 @pytest.mark.slow
 def test_committed_baseline_passes(capsys):
-    assert main(["--check-baseline", "--no-progress"]) == 0, capsys.readouterr().out
+    assert main(["baseline", "check", "--no-progress"]) == 0, capsys.readouterr().out
 
 
 def test_floor_only_for_the_fivebar_on_a_step(capsys):

@@ -7,7 +7,7 @@ import pytest
 
 from suspension.controllers import LINK_LIMIT, Controller, Observation, UnknownControllerError, available, make
 from suspension.evaluation.harness import evaluate
-from suspension.evaluation.scenario import Scenario
+from suspension.task.scenario import Scenario
 
 NAMES = available()
 

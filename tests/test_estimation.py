@@ -20,10 +20,10 @@ from suspension.estimation.kalman import (
     tilt_from_accel,
 )
 from suspension.evaluation.harness import run_episode
-from suspension.evaluation.scenario import Scenario
-from suspension.loop import ClosedLoop
 from suspension.settings import SettingsError
 from suspension.sim.rover import RoverSim, euler_from_xmat
+from suspension.task.loop import ClosedLoop
+from suspension.task.scenario import Scenario
 
 HZ = 200.0
 DT = 1.0 / HZ
@@ -218,7 +218,7 @@ def test_stationary_covariance_settles_to_dare(preset: str, steps: int) -> None:
 
 def _passive_loop(preset: str, estimator: str) -> ClosedLoop:
     sc = Scenario(imu_noise=preset)
-    sim = RoverSim(sc.terrain(), sc.plant(), actuation="passive")
+    sim = RoverSim(sc.build_terrain(), sc.plant(), actuation="passive")
     return ClosedLoop(sim, imu_noise=preset, estimator=estimator)
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from suspension.evaluation.harness import evaluate
-from suspension.evaluation.scenario import Scenario
 from suspension.settings import SettingsError
+from suspension.task.scenario import Scenario
 
 
 def test_passive_crosses_and_is_deterministic():

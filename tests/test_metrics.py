@@ -30,7 +30,7 @@ def test_known_answers():
     tr["torque_fl"][:] = 2.0
     tr["rate_fl"][:] = 0.5  # 1 W for the whole episode
     tr["pitch_est"] = tr["pitch_true"] + math.radians(1.0)  # constant 1 deg estimator error
-    m = episode_metrics(tr, face_x=5.0, cross_index=80, flipped=False)
+    m = episode_metrics(tr, face_x=5.0, cross_index=80, outcome="crossed")
     assert m["success"] and m["crossed"] and not m["flipped"]
     assert m["peak_pitch_deg"] == pytest.approx(12.0)
     assert m["rms_pitch_deg"] == pytest.approx(10.0)
@@ -50,7 +50,7 @@ def test_not_crossed_and_limit():
     tr = make_trace()
     tr["front_axle_x"][:] = 0.0
     tr["pitch_true"][10] = math.radians(25.0)
-    m = episode_metrics(tr, face_x=5.0, cross_index=None, flipped=False)
+    m = episode_metrics(tr, face_x=5.0, cross_index=None, outcome="timeout")
     assert not m["success"] and not m["crossed"]
     assert math.isnan(m["time_to_cross_s"])
     assert m["exceeded_20deg"]

@@ -6,8 +6,8 @@ import pytest
 
 from suspension.evaluation.cli import main
 from suspension.evaluation.parallel import Job, run_jobs
-from suspension.evaluation.scenario import Scenario
 from suspension.evaluation.sweep import Sweep, SweepError
+from suspension.task.scenario import Scenario
 
 
 def jobs():
@@ -49,10 +49,10 @@ def test_sweep_parsing():
 def test_sweep_cli_table_and_plot(capsys, tmp_path):
     code = main(
         [
+            "sweep",
+            "step_height=0.1:0.2:0.1",
             "--controller",
             "passive",
-            "--sweep",
-            "step_height=0.1:0.2:0.1",
             "--seeds",
             "2",
             "--jobs",
@@ -69,7 +69,7 @@ def test_sweep_cli_table_and_plot(capsys, tmp_path):
 
 
 def test_sweep_out_of_range_value_is_refused_before_running(capsys, tmp_path):
-    code = main(["--sweep", "step_height=0.3:0.6:0.1", "--out", str(tmp_path / "x")])
+    code = main(["sweep", "step_height=0.3:0.6:0.1", "--out", str(tmp_path / "x")])
     assert code == 2
     assert "step height=0.5 is out of range: allowed 0 to 0.45 m" in capsys.readouterr().err
-    assert not (tmp_path / "x").exists() or not any((tmp_path / "x").iterdir())
+    assert not (tmp_path / "x").exists()

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from suspension.evaluation.harness import evaluate
-from suspension.evaluation.scenario import SCENARIOS, Scenario
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import asset_path, build_model
 from suspension.sim.terrain import AsymmetricStepTerrain, StepsTerrain, StepTerrain
+from suspension.task.scenario import Scenario
+from suspension.task.terrains import available as terrain_names
 
 
 def test_rocker_bogie_matches_the_fivebar_rover():
@@ -62,16 +63,16 @@ def test_no_overturn_on_a_normal_traversal(rover):
     assert not res.episodes[0].metrics["overturned"]
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("name", terrain_names())
 def test_each_scenario_runs_for_three_seeds(name):
-    scen = Scenario(scenario=name, step_height=0.2, approach=1.0)
+    scen = Scenario(terrain=name, step_height=0.2, approach=1.0)
     res = evaluate("passive", scen, episodes=3)
     for ep in res.episodes:
         assert np.isfinite(ep.metrics["peak_pitch_deg"])
         assert ep.metrics["max_closure_violation_mm"] < 1.0
     if name in ("steps", "rough"):  # seeded terrains differ between seeds
-        assert scen.terrain(0) != scen.terrain(1)
-        assert scen.terrain(0) == scen.terrain(0)
+        assert scen.build_terrain(0) != scen.build_terrain(1)
+        assert scen.build_terrain(0) == scen.build_terrain(0)
 
 
 def test_steps_terrain_is_seeded_and_above_ground():
@@ -82,7 +83,7 @@ def test_steps_terrain_is_seeded_and_above_ground():
 
 
 def test_distance_and_height_refer_to_the_next_obstacle():
-    from suspension.loop import ClosedLoop
+    from suspension.task.loop import ClosedLoop
 
     terrain = StepsTerrain(seed=2, approach=1.0)
     loop = ClosedLoop(RoverSim(terrain, actuation="passive"))

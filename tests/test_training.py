@@ -13,8 +13,8 @@ import pytest
 from suspension.controllers import available, make
 from suspension.controllers.sac import PolicyLoadError, SacController, load_model, shipped_policy_path
 from suspension.evaluation.harness import evaluate
-from suspension.evaluation.scenario import Scenario
 from suspension.settings import SettingsError
+from suspension.task.scenario import Scenario
 from suspension.training.cli import main as train_main
 from suspension.training.config import ALGOS, load_config, override
 

@@ -41,8 +41,8 @@ def test_still_frame(tmp_path):
 @needs_gl
 def test_gif(tmp_path):
     from suspension.evaluation.harness import evaluate
-    from suspension.evaluation.scenario import Scenario
     from suspension.evaluation.video import render_video
+    from suspension.task.scenario import Scenario
 
     scen = Scenario(step_height=0.1, approach=0.6, time_limit=0.6)
     res = evaluate("passive", scen)
@@ -56,4 +56,6 @@ def test_gif(tmp_path):
 
 def test_bad_video_suffix(capsys, tmp_path):
     assert main(["--controller", "passive", "--video", str(tmp_path / "v.avi")]) == 2
-    assert "must end in .mp4, .gif or .png" in capsys.readouterr().err
+    assert "must end in .mp4, .gif, .png" in capsys.readouterr().err
+    assert main(["video", str(tmp_path / "v.avi")]) == 2
+    assert list(tmp_path.iterdir()) == []

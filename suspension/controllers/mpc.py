@@ -50,21 +50,22 @@ selected by name instead.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from suspension.controllers.base import LINK_LIMIT, NO_OBSTACLE_DISTANCE, Array, Observation
 from suspension.settings import check_choice, check_range, load_yaml
-from suspension.sim.kinematics import FiveBar, FiveBarGeometry
-from suspension.sim.scene import WHEEL_RADIUS, asset_path
+from suspension.sim.kinematics import LINK_LIMIT, FiveBar, shipped_fivebar, shipped_track_half
+from suspension.sim.scene import WHEEL_RADIUS
+from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
+from suspension.types import Array
 
 CONFIG_DIR = Path(__file__).with_name("configs")
 DEFAULT_CONFIG = CONFIG_DIR / "mpc.yaml"
@@ -81,8 +82,8 @@ class MPCSettings:
 
     horizon: int = 50
     """Prediction steps N (N * dt is the preview, s)."""
-    dt: float = 0.02
-    """Model step, s (the control period)."""
+    dt: float | None = None
+    """Model step, s; ``None`` (the default): the control period the closed loop hands over (``obs.dt``)."""
     q_pitch: float = 100.0
     """Weight on predicted pitch, per rad^2."""
     q_roll: float = 100.0
@@ -123,7 +124,8 @@ class MPCSettings:
         check_range("horizon", self.horizon, 1, 500)
         if int(self.horizon) != self.horizon:
             raise ValueError(f"horizon={self.horizon!r} must be a whole number of steps")
-        check_range("dt", self.dt, 1e-3, 0.5, unit="s")
+        if self.dt is not None:
+            check_range("dt", self.dt, 1e-3, 0.5, unit="s")
         for name in ("q_pitch", "q_roll", "q_contact", "r_effort"):
             check_range(name, getattr(self, name), 0.0, 1e8)
         check_range("r_rate", self.r_rate, 1e-9, 1e8)
@@ -202,12 +204,9 @@ class KinematicModel:
             fivebar: One side's five-bar (both sides are alike; default: the shipped rover).
             track_half: Lateral offset of the wheel centres, m (default: read from the model).
         """
-        model = mujoco.MjModel.from_xml_path(str(asset_path("rover.xml")))
-        self.fivebar = fivebar or FiveBar(FiveBarGeometry.from_model(model, "left"))
+        self.fivebar = fivebar or shipped_fivebar()
         if track_half is None:
-            data = mujoco.MjData(model)
-            mujoco.mj_kinematics(model, data)
-            track_half = float(data.body("wheel_front_left").xpos[1] - data.body("chassis").xpos[1])
+            track_half = shipped_track_half()
         self.y = np.array([track_half] * 3 + [-track_half] * 3)
 
     def wheels(self, u: Array) -> tuple[Array, Array]:
@@ -259,7 +258,10 @@ class QP:
     """The MPC's QP with a fixed sparsity pattern; OSQP set up once or a qpsolvers solver per call."""
 
     def __init__(self, settings: MPCSettings) -> None:
+        if settings.dt is None:
+            raise ValueError("the QP needs the model step: bind MPCSettings.dt to the control period first")
         self.s = settings
+        self.dt: float = settings.dt
         N = self.N = settings.horizon
         n = self.n = 4 * N
         # P: upper triangle of each 4x4 diagonal block + the -r_d coupling between consecutive stages.
@@ -343,7 +345,7 @@ class QP:
         a_vals = self._a_base.copy()
         a_vals[self._reach_start :] = self._reach_vals(st)
         lim = LINK_LIMIT
-        step = s.rate_limit * s.dt
+        step = s.rate_limit * self.dt
         lo = np.concatenate([np.full(n, -lim), np.full(n, -step), st.reach_lo.reshape(-1)])
         hi = np.concatenate([np.full(n, lim), np.full(n, step), st.reach_hi.reshape(-1)])
         lo[n : n + 4] += u0
@@ -475,13 +477,14 @@ class MPCController:
         fb = self.model.fivebar
         self._bd_lo = fb.bd_min + self.settings.reach_margin
         self._bd_hi = fb.bd_max - self.settings.reach_margin
-        self.qp = QP(self.settings)
+        # The model step is the loop's control period unless the settings fix one (bound in act()).
+        self._loop_dt = self.settings.dt is None
         self.u_rest = np.zeros(4)
         self._schedule = None
         if self.settings.reference == "schedule":
             from suspension.controllers.pid import PIDController
 
-            self._schedule = PIDController(dt=self.settings.dt)
+            self._schedule = PIDController()
         self.solve_times: list[float] = []
         self.reset()
 
@@ -491,12 +494,19 @@ class MPCController:
         self._plan: Array | None = None
         self._last = np.zeros(4)
         self._started = False
-        self.qp = QP(self.settings)
+        self.qp: QP | None = QP(self.settings) if self.settings.dt is not None else None
         self.solve_times = []
         self.fallbacks = 0
         self.last_stages: Stages | None = None
         self.last_solution: Array | None = None
         self._xi_shift = np.zeros(6)
+
+    @property
+    def _dt(self) -> float:
+        """The model step (bound to the control period by the first :meth:`act`)."""
+        if self.settings.dt is None:
+            raise RuntimeError("the MPC's model step is bound by act(): no observation seen yet")
+        return self.settings.dt
 
     # ----------------------------------------------------------------- model
     def stages(self, obs: Observation, u_lin: Array) -> Stages:
@@ -513,7 +523,7 @@ class MPCController:
         # The mismatch is mostly a support the model does not see (a wheel off its surface), which the
         # plan removes; so it fades along the horizon instead of being assumed constant.
         k = np.arange(1, N + 1)
-        fade = np.exp(-k * s.dt / s.bias_decay) if s.bias_decay > 0.0 else np.zeros(N)
+        fade = np.exp(-k * self._dt / s.bias_decay) if s.bias_decay > 0.0 else np.zeros(N)
         b_pitch = (obs.pitch - pose0[1]) * fade
         b_roll = (obs.roll - pose0[2]) * fade
         r = lam - z + np.einsum("kci,ki->kc", G, u_lin)
@@ -550,7 +560,7 @@ class MPCController:
         k = np.arange(1, s.horizon + 1) if steps is None else steps
         if obs.distance >= NO_OBSTACLE_DISTANCE or obs.obstacle_height == 0.0:
             return np.full((len(k), 6), WHEEL_RADIUS)
-        xi = x * math.cos(obs.pitch) - obs.distance + obs.speed * s.dt * k[:, None] + self._xi_shift
+        xi = x * math.cos(obs.pitch) - obs.distance + obs.speed * self._dt * k[:, None] + self._xi_shift
         return planned_height(xi, obs.obstacle_height, ramp_length=s.ramp_length, ramp_end=s.ramp_end)
 
     def _progress(self, obs: Observation) -> Array:
@@ -593,13 +603,19 @@ class MPCController:
         if self._schedule is None:
             return self.u_rest
         s = self.settings
-        d = obs.distance - obs.speed * s.dt * np.arange(1, s.horizon + 1)
+        d = obs.distance - obs.speed * self._dt * np.arange(1, s.horizon + 1)
         front, rear = self._schedule.schedule(d, obs.obstacle_height)
         return np.stack([rear, rear, front, front], axis=1)
 
     # ----------------------------------------------------------------- control
     def act(self, obs: Observation) -> Array:
         """Solve the QP and return its first move (rad, paper order)."""
+        if self._loop_dt and self.settings.dt != obs.dt:
+            self.settings = dataclasses.replace(self.settings, dt=obs.dt)
+            self.qp = None
+        if self.qp is None:
+            self.qp = QP(self.settings)
+        qp = self.qp
         s = self.settings
         N = s.horizon
         if not self._started:
@@ -624,8 +640,8 @@ class MPCController:
                 + s.r_effort * np.eye(4)
             )
             P_term = lqr_terminal(Q, s.r_rate)
-        vals = self.qp.build(st, u0, self.reference(obs), P_term)
-        sol, dt = self.qp.solve(vals, warm)
+        vals = qp.build(st, u0, self.reference(obs), P_term)
+        sol, dt = qp.solve(vals, warm)
         self.solve_times.append(dt)
         self.last_stages = st
         if sol is None:
@@ -644,7 +660,7 @@ class MPCController:
     def _project(self, u: Array, u0: Array) -> Array:
         """Enforce the hard limits on the first move exactly (a capped solve may be slightly off)."""
         s = self.settings
-        step = s.rate_limit * s.dt
+        step = s.rate_limit * self._dt
         cmd = np.clip(np.clip(u, u0 - step, u0 + step), -LINK_LIMIT, LINK_LIMIT)
         fb = self.model.fivebar
         for _, f, r in _SIDES:

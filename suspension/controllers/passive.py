@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from suspension.controllers.base import Array, Observation
+from suspension.task.observation import Observation
+from suspension.types import Array
 
 
 class PassiveController:

@@ -30,7 +30,7 @@ the command it feeds is unsaturated (or the error drives it back), and it is
 clamped to ``integral_limit``.
 
 The gains and schedule come from ``configs/pid.yaml``, produced by
-``python -m suspension.controllers.tuning`` (see that module).
+``python -m suspension.training.tuning`` (see that module).
 """
 
 from __future__ import annotations
@@ -39,14 +39,13 @@ import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from suspension.controllers.base import LINK_LIMIT, Array, Observation
 from suspension.settings import SettingsError, check_range, load_yaml
-from suspension.sim.kinematics import FiveBar, FiveBarGeometry
-from suspension.sim.scene import asset_path
+from suspension.sim.kinematics import LINK_LIMIT, shipped_fivebar
+from suspension.task.observation import Observation
+from suspension.types import Array
 
 CONFIG_DIR = Path(__file__).with_name("configs")
 DEFAULT_CONFIG = CONFIG_DIR / "pid.yaml"
@@ -126,12 +125,6 @@ def _check_knots(name: str, xs: tuple[float, ...], ys: tuple[float, ...], *, lo:
         check_range(f"{name}[{i}]", y, lo, hi)
 
 
-def rover_fivebar() -> FiveBar:
-    """One side's five-bar of the shipped rover (both sides are alike)."""
-    model = mujoco.MjModel.from_xml_path(str(asset_path("rover.xml")))
-    return FiveBar(FiveBarGeometry.from_model(model, "left"))
-
-
 @dataclass
 class _Loop:
     """One PID loop's memory."""
@@ -145,15 +138,12 @@ class PIDController:
     """Scheduled PID on pitch and roll with an obstacle-distance feedforward (see module docstring)."""
 
     settings: PIDSettings = field(default_factory=PIDSettings.load)
-    dt: float = 0.02
-    """Control period, s."""
     name: str = "pid"
     actuation: str = "servo"
 
     def __post_init__(self) -> None:
-        check_range("dt", self.dt, 1e-4, 1.0, unit="s")
         s = self.settings
-        self._fivebar = rover_fivebar()
+        self._fivebar = shipped_fivebar()
         self._ff_d = np.asarray(s.ff_distance, float)
         self._ff_f = np.radians(np.asarray(s.ff_front_deg, float))
         self._ff_r = np.radians(np.asarray(s.ff_rear_deg, float))
@@ -190,29 +180,32 @@ class PIDController:
             return 1.0
         return float(np.interp(distance, self._g_d, self._g_k))
 
-    def _filter(self, loop: _Loop, rate: float) -> float:
+    def _filter(self, loop: _Loop, rate: float, dt: float) -> float:
         tau = self.settings.rate_filter_tau
-        a = self.dt / (tau + self.dt) if tau > 0.0 else 1.0
+        a = dt / (tau + dt) if tau > 0.0 else 1.0
         loop.rate += a * (rate - loop.rate)
         return loop.rate
 
-    def _pid(self, loop: _Loop, e: float, rate: float, kp: float, ki: float, kd: float, sat: float) -> float:
+    def _pid(
+        self, loop: _Loop, e: float, rate: float, gains: tuple[float, float, float], sat: float, dt: float
+    ) -> float:
         s = self.settings
-        de = self._filter(loop, rate)
+        kp, ki, kd = gains
+        de = self._filter(loop, rate, dt)
         # Conditional integration: hold the integrator while its output is saturated in the error's direction.
         if sat == 0.0 or np.sign(sat) != np.sign(e):
-            loop.integral += e * self.dt
+            loop.integral += e * dt
         if ki > 0.0:
             lim = s.integral_limit / ki
             loop.integral = float(np.clip(loop.integral, -lim, lim))
         return -(kp * e + ki * loop.integral + kd * de)
 
     def act(self, obs: Observation) -> Array:
-        """Link targets (rad, paper order) for one observation."""
-        s = self.settings
+        """Link targets (rad, paper order) for one observation (integrators and limits use ``obs.dt``)."""
+        s, dt = self.settings, obs.dt
         g = self.gain(obs.distance, obs.obstacle_height)
-        vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, s.kp, s.ki, s.kd, self._sat_p)
-        vr = self._pid(self._roll, obs.roll, obs.roll_rate, s.roll_kp, s.roll_ki, s.roll_kd, self._sat_r)
+        vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, (s.kp, s.ki, s.kd), self._sat_p, dt)
+        vr = self._pid(self._roll, obs.roll, obs.roll_rate, (s.roll_kp, s.roll_ki, s.roll_kd), self._sat_r, dt)
         ff_f, ff_r = self.feedforward(obs.distance, obs.obstacle_height)
         raw = np.empty(4)
         for sign, (rear, front) in ((1.0, (0, 2)), (-1.0, (1, 3))):
@@ -220,7 +213,7 @@ class PIDController:
             raw[rear] = ff_r + s.pitch_mix_rear * vp + sign * s.roll_mix_rear * vr
         cmd = np.clip(raw, -LINK_LIMIT, LINK_LIMIT)
         if self._last is not None:
-            step = s.rate_limit * self.dt
+            step = s.rate_limit * dt
             cmd = np.clip(cmd, self._last - step, self._last + step)
         for rear, front in ((0, 2), (1, 3)):
             cmd[front], cmd[rear] = self._fivebar.clip(float(cmd[front]), float(cmd[rear]), LINK_LIMIT)
@@ -240,10 +233,9 @@ def make_pid(config: str | Path | None = None, settings: PIDSettings | None = No
         settings = PIDSettings.load(config or DEFAULT_CONFIG)
     elif config is not None:
         raise ValueError("give either config or settings, not both")
-    dt = float(kwargs.pop("dt", 0.02))  # type: ignore[arg-type]
     if kwargs:
         raise TypeError(f"unknown PID option(s): {', '.join(sorted(kwargs))}")
-    return PIDController(settings=settings, dt=dt)
+    return PIDController(settings=settings)
 
 
-__all__ = ["DEFAULT_CONFIG", "PIDController", "PIDSettings", "make_pid", "rover_fivebar"]
+__all__ = ["DEFAULT_CONFIG", "PIDController", "PIDSettings", "make_pid"]

@@ -1,7 +1,7 @@
 """The learned controller: a thin adapter over a stable-baselines3 policy.
 
 ``act`` turns the :class:`Observation` into the policy's input with
-:func:`suspension.envs.step_traversal.observation_vector` (the same function the
+:func:`suspension.task.observation.observation_vector` (the same function the
 training env uses), calls ``model.predict(x, deterministic=True)`` and scales
 the action by 37 deg. As in the env, the links are held at the rest pose while
 the face is farther than the run's ``act_distance`` (the agent only ever acted
@@ -12,6 +12,10 @@ with ``sac_step.json`` recording the command, seed and configuration that made
 it). ``policy=PATH`` loads any SB3 model of SAC, TD3, DDPG or PPO; the task
 settings come from a ``<name>.json`` or a ``config.json`` beside it when there
 is one. torch and stable-baselines3 are imported only when a policy is loaded.
+A policy that is not the shipped one is labelled in results by its algorithm
+and file (``ppo: runs/ppo/best_model.zip``), so a PPO model never reads as "sac".
+A file that is not an SB3 model, or whose observation or action size does not
+fit the task, is refused with :class:`PolicyLoadError` naming the file.
 """
 
 from __future__ import annotations
@@ -24,13 +28,22 @@ from typing import Any
 
 import numpy as np
 
-from suspension.controllers.base import NO_OBSTACLE_DISTANCE, Array, Observation
+from suspension.task.observation import (
+    NO_OBSTACLE_DISTANCE,
+    Observation,
+    action_to_targets,
+    observation_mode,
+    observation_size,
+    observation_vector,
+)
+from suspension.task.rules import ACT_DISTANCE
+from suspension.types import Array
 
 SHIPPED_POLICY = "sac_step.zip"
 """File name of the shipped policy inside ``suspension/controllers/policies``."""
 
 
-class PolicyLoadError(RuntimeError):
+class PolicyLoadError(ValueError):
     """A policy file is missing, unreadable or not a stable-baselines3 model."""
 
 
@@ -71,7 +84,11 @@ def _task_settings(path: Path) -> dict[str, Any]:
 
 def load_model(path: str | Path) -> Any:
     """Load an SB3 model (SAC, TD3, DDPG or PPO) on the CPU, with an error naming the file."""
-    p = Path(path)
+    return _load(Path(path))[0]
+
+
+def _load(p: Path) -> tuple[Any, str]:
+    """The model in ``p`` and its algorithm's name (``ddpg`` for a DDPG zip)."""
     if not p.is_file():
         raise PolicyLoadError(f"policy file {p} not found")
     algo = _algo_of(p)
@@ -79,9 +96,13 @@ def load_model(path: str | Path) -> Any:
 
     cls: Any = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
     try:
-        return cls.load(str(p), device="cpu")
+        model = cls.load(str(p), device="cpu")
     except Exception as exc:  # SB3 raises many types on a damaged zip
         raise PolicyLoadError(f"policy file {p} could not be loaded as {algo.upper()}: {exc}") from exc
+    # DDPG is TD3 with one critic update per actor update and no target smoothing (how SB3 builds it).
+    if algo == "td3" and getattr(model, "policy_delay", 0) == 1 and getattr(model, "target_noise_clip", 1.0) == 0.0:
+        algo = "ddpg"
+    return model, algo
 
 
 class SacController:
@@ -107,31 +128,42 @@ class SacController:
             act_distance: Distance to the face at which the policy takes over, m;
                 default: the saved task settings, else the env's default.
         """
-        from suspension.envs.step_traversal import EnvSettings, action_to_targets, observation_size, observation_vector
-
         # Bound once: act() runs every control step.
         self._to_input = observation_vector
         self._to_targets = action_to_targets
 
         settings: dict[str, Any] = {}
+        self.label = self.name
         if model is None:
             path = Path(policy) if policy is not None else shipped_policy_path()
-            model = load_model(path)
+            model, algo = _load(path)
             settings = _task_settings(path)
             self.policy_path: Path | None = path
+            if policy is not None:
+                self.label = f"{algo}: {path}"
         else:
             self.policy_path = None
         self.model = model
-        n = int(model.observation_space.shape[0])
+        shape = getattr(model.observation_space, "shape", None)
+        n = int(shape[0]) if shape else -1
         if observation is None:
-            observation = next((m for m in ("paper", "full") if observation_size(m) == n), None)
+            observation = observation_mode(n)
             if observation is None:
-                raise PolicyLoadError(f"policy {self.policy_path}: observation size {n} matches no observation mode")
+                raise PolicyLoadError(
+                    f"policy {self.policy_path}: observation size {n} fits no observation mode of the task "
+                    f"(paper: {observation_size('paper')}, full: {observation_size('full')})"
+                )
         elif observation_size(observation) != n:
             raise PolicyLoadError(f"policy {self.policy_path} takes {n} observations, not {observation!r}")
+        action_shape = getattr(model.action_space, "shape", None)
+        if action_shape != (4,):
+            raise PolicyLoadError(
+                f"policy {self.policy_path}: action shape {action_shape} does not fit the task's four link targets"
+            )
         self.observation = observation
-        default = EnvSettings.act_distance
-        self.act_distance = float(act_distance if act_distance is not None else settings.get("act_distance", default))
+        self.act_distance = float(
+            act_distance if act_distance is not None else settings.get("act_distance", ACT_DISTANCE)
+        )
 
     def reset(self, *, seed: int | None = None) -> None:
         """Deterministic policy: nothing to reset."""

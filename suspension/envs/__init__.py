@@ -9,15 +9,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from suspension.envs.step_traversal import (
-    ENV_ID,
-    EnvSettings,
-    ShapedWeights,
-    StepTraversalEnv,
-    action_to_targets,
-    observation_vector,
-    paper_reward,
-)
+from suspension.envs.step_traversal import ENV_ID, EnvSettings, ShapedWeights, StepTraversalEnv
+from suspension.task.observation import action_to_targets, observation_vector
+from suspension.task.rules import paper_reward
 
 if ENV_ID not in gym.registry:
     # The env ends its own episodes (430 agent steps), so no TimeLimit wrapper.

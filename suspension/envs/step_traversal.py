@@ -79,30 +79,40 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.controllers.base import LINK_LIMIT, OBS_BOUND, Observation
 from suspension.estimation.factory import DEFAULT_ESTIMATOR
-from suspension.evaluation import harness
-from suspension.evaluation.scenario import PAPER_STEPS, Scenario
-from suspension.loop import ClosedLoop
 from suspension.settings import check_choice, check_range
-from suspension.sim.rover import SPEED_RANGE, RoverSim, SimSnapshot, SimulationError
+from suspension.sim.kinematics import LINK_LIMIT
+from suspension.sim.rover import SPEED_RANGE, SimSnapshot, SimulationError
 from suspension.sim.scene import WHEEL_RADIUS
-from suspension.sim.terrain import APPROACH_RANGE, STEP_HEIGHT_RANGE, Face, StepTerrain
+from suspension.sim.terrain import APPROACH_RANGE, STEP_HEIGHT_RANGE, Face
+from suspension.task import rules
+from suspension.task.loop import ClosedLoop, build_loop
+from suspension.task.observation import (
+    OBS_BOUND,
+    OBSERVATIONS,
+    Observation,
+    observation_size,
+    observation_vector,
+)
+from suspension.task.rules import (
+    CRASH_REWARD,
+    PAPER_STEPS,
+    TIMEOUT_REWARD,
+    paper_reward,
+)
+from suspension.task.scenario import Scenario
 
 ENV_ID = "suspension/StepTraversal-v0"
 """The registered gymnasium id."""
 REWARDS = ("paper", "shaped")
-OBSERVATIONS = ("paper", "full")
 PAPER_HEIGHTS = (0.25, 0.32)
 """The paper's step-height range, m."""
-PITCH_LIMIT_DEG = 20.0
-YAW_LIMIT_DEG = 10.0
-CRASH_REWARD = -100.0
-CROSS_REWARD = 100.0
-TIMEOUT_REWARD = -50.0
+RENDER_MODES = ("rgb_array", "human")
+RENDER_SIZE = (480, 640)
+"""Height and width of ``rgb_array`` frames, px."""
 SHAPED_TERMS = ("peak", "pitch", "pitch_rate", "effort", "symmetry", "progress")
 """Names of the shaped reward's dense terms, as reported in ``info`` (``reward_<name>``)."""
-STALL_DISTANCE = 0.05
+STALL_DISTANCE = rules.STALL_DISTANCE
 """Forward travel, m, below which ``stall_steps`` steps count as a stall (shaped reward)."""
 MAX_APPROACH_STEPS = 5000
 """Safety bound on the hands-off approach (the rover covers 20 m at 0.2 m/s in it)."""
@@ -159,7 +169,7 @@ class EnvSettings:
     """Step heights are drawn uniformly from this range each reset, m."""
     approach: float = 3.0
     """Distance from the front axle to the face at the start, m (shorter trains faster)."""
-    act_distance: float = 1.2
+    act_distance: float = rules.ACT_DISTANCE
     """The agent starts acting when the chassis centre is this close to the face, m."""
     speed: float = 0.7
     """Commanded forward speed, m/s."""
@@ -192,66 +202,27 @@ class EnvSettings:
         object.__setattr__(self, "height_range", (float(lo), float(hi)))
 
 
-def observation_size(mode: str) -> int:
-    """Length of the observation vector for ``mode``."""
-    check_choice("observation", mode, OBSERVATIONS)
-    return 4 if mode == "paper" else 12
-
-
-def observation_vector(obs: Observation, mode: str = "paper") -> NDArray[np.float32]:
-    """The policy's input for one :class:`Observation` (shared by the env and the SAC adapter)."""
-    paper = obs.paper_vector()
-    if mode == "paper":
-        return paper
-    extra = np.concatenate([np.degrees(obs.link_angles), obs.link_rates]).astype(np.float32)
-    return np.concatenate([paper, np.clip(extra, -OBS_BOUND, OBS_BOUND)]).astype(np.float32)
-
-
-def action_to_targets(action: NDArray[Any]) -> NDArray[np.float64]:
-    """Link-angle targets (rad, paper order) for a normalised action in [-1, 1]."""
-    a = np.clip(np.asarray(action, dtype=np.float64).reshape(4), -1.0, 1.0)
-    return a * LINK_LIMIT
-
-
-def paper_reward(
-    pitch: float, yaw: float, crossed: bool, steps: int, max_steps: int = PAPER_STEPS
-) -> tuple[float, str]:
-    """The paper's sparse reward and the outcome it ends on.
-
-    Args:
-        pitch: True chassis pitch, rad.
-        yaw: True chassis yaw, rad.
-        crossed: Whether the rover has crossed the step.
-        steps: Agent steps taken so far in the episode (this one included).
-        max_steps: Steps allowed without crossing.
-
-    Returns:
-        ``(reward, outcome)`` with outcome ``"pitch"``, ``"yaw"``, ``"crossed"``,
-        ``"timeout"`` or ``""`` (episode goes on, reward 0).
-    """
-    if abs(math.degrees(pitch)) > PITCH_LIMIT_DEG:
-        return CRASH_REWARD, "pitch"
-    if abs(math.degrees(yaw)) > YAW_LIMIT_DEG:
-        return CRASH_REWARD, "yaw"
-    if crossed:
-        return CROSS_REWARD, "crossed"
-    if steps >= max_steps:
-        return TIMEOUT_REWARD, "timeout"
-    return 0.0, ""
-
-
 class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Cross a step of random height with the chassis as level as possible."""
 
-    metadata = {"render_modes": []}  # noqa: RUF012 - gymnasium's convention is a class attribute
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012 - gymnasium's convention
 
-    def __init__(self, settings: EnvSettings | None = None, **overrides: Any) -> None:
+    def __init__(
+        self, settings: EnvSettings | None = None, *, render_mode: str | None = None, **overrides: Any
+    ) -> None:
         """Set up the task (the rover is built at each reset, on that episode's step).
 
         Args:
             settings: The task settings (default :class:`EnvSettings`).
+            render_mode: ``None``, ``"rgb_array"`` (:meth:`render` returns the side camera's
+                frame) or ``"human"`` (MuJoCo's interactive viewer, synced every step).
             **overrides: Fields of :class:`EnvSettings` to replace (as ``gymnasium.make`` kwargs).
         """
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, RENDER_MODES)
+        self.render_mode = render_mode
+        self._renderer: Any = None
+        self._viewer: Any = None
         base = settings or EnvSettings()
         if isinstance(overrides.get("shaped"), dict):
             overrides["shaped"] = ShapedWeights(**overrides["shaped"])
@@ -261,7 +232,12 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         n = observation_size(self.settings.observation)
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
-        self._scenario = Scenario(approach=self.settings.approach, speed=self.settings.speed)
+        self._scenario = Scenario(
+            approach=self.settings.approach,
+            speed=self.settings.speed,
+            imu_noise=self.settings.imu_noise,
+            estimator=self.settings.estimator,
+        )
         self._loop: ClosedLoop | None = None
         self._approach: _RunUp | None = None
         self._height = float("nan")
@@ -290,8 +266,9 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             height = float(self.np_random.uniform(*s.height_range))
         noise_seed = int(self.np_random.integers(0, 2**31 - 1))
-        sim = RoverSim(StepTerrain(height=height, approach=s.approach), self._scenario.plant(), actuation="servo")
-        self._loop = loop = ClosedLoop(sim, imu_noise=s.imu_noise, estimator=s.estimator)
+        self._close_render()  # a new model each episode: renderers are bound to the old one
+        self._loop = loop = build_loop(dataclasses.replace(self._scenario, step_height=height), "servo")
+        sim = loop.sim
         obs = loop.reset(seed=noise_seed, speed=s.speed)
         self._face = sim.faces()[0]
         self._height = height
@@ -345,7 +322,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             return observation_vector(loop.observation(), s.observation), CRASH_REWARD, True, False, info
         truth = loop.truth()
         _, _, yaw = sim.chassis_pitch_roll_yaw()
-        r_paper, outcome = paper_reward(truth.pitch, yaw, harness.crossed(sim), self._steps, s.max_steps)
+        r_paper, outcome = paper_reward(truth.pitch, yaw, rules.crossed(sim), self._steps, s.max_steps)
         peak = max(self._peak_pitch, abs(math.degrees(truth.pitch)))
         rise, self._peak_pitch = peak - self._peak_pitch, peak
         x = float(sim.chassis_position()[0])
@@ -370,7 +347,43 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         info = self._info(r_paper, terms, outcome)
         terminated = outcome in ("pitch", "yaw", "crossed")
         truncated = outcome in ("timeout", "stalled")
+        if self.render_mode == "human":
+            self.render()
         return observation_vector(obs, s.observation), float(reward), terminated, truncated, info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> NDArray[np.uint8] | None:
+        """``rgb_array``: the side camera's frame (H, W, 3); ``human``: sync the viewer (returns ``None``)."""
+        if self.render_mode is None:
+            return None
+        sim = self.loop.sim
+        if self.render_mode == "rgb_array":
+            import mujoco
+
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(sim.model, *RENDER_SIZE)
+            self._renderer.update_scene(sim.data, camera="side")
+            return np.asarray(self._renderer.render(), dtype=np.uint8)
+        if self._viewer is None:
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(sim.model, sim.data, show_left_ui=False, show_right_ui=False)
+        if self._viewer.is_running():
+            self._viewer.sync()
+        return None
+
+    def _close_render(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def close(self) -> None:
+        """Release the renderer or viewer."""
+        self._close_render()
+        super().close()
 
     def _info(self, paper: float, terms: tuple[float, ...], outcome: str) -> dict[str, Any]:
         return {

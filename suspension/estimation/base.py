@@ -7,9 +7,8 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
+from suspension.types import Array
 
 
 @dataclass(frozen=True)

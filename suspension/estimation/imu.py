@@ -61,11 +61,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from suspension.settings import check_choice, check_range
-
-Array = NDArray[np.float64]
+from suspension.types import Array
 
 G0 = 9.80665
 """Standard gravity, m/s^2 (datasheets quote accelerometer figures in g)."""

@@ -20,9 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from suspension.evaluation.harness import ControllerResult, evaluate
-from suspension.evaluation.report import atomic_write
-from suspension.evaluation.scenario import Scenario
+from suspension.outputs import write_files
 from suspension.settings import from_mapping
+from suspension.task.scenario import Scenario
 
 DEFAULT_HEIGHTS = (0.25, 0.28, 0.32)
 DEFAULT_EPISODES = 3
@@ -89,7 +89,7 @@ def write(
     """Write the baseline file atomically."""
     doc = {
         "description": "Regression table of peak pitch per controller and step height (see README).",
-        "command": "suspension-eval --update-baseline",
+        "command": "suspension-eval baseline update",
         "tolerance_deg": tolerance,
         "episodes": episodes,
         "heights": list(heights),
@@ -102,7 +102,7 @@ def write(
             for r in rows
         ],
     }
-    atomic_write(path, json.dumps(doc, indent=2) + "\n")
+    write_files(path.parent, {path.name: json.dumps(doc, indent=2) + "\n"})
 
 
 def load(path: Path) -> dict[str, Any]:

@@ -1,35 +1,42 @@
-"""``suspension-eval``: score controllers on a scenario, compare, plot, regress.
+"""``suspension-eval``: score controllers on a scenario, sweep, compare rovers, regress, render, view.
 
-Examples::
+Subcommands, each with only its own flags (``suspension-eval SUBCOMMAND --help``)::
 
-    suspension-eval                              # every controller on the 32 cm step
-    suspension-eval --controller sac --episodes 5
-    suspension-eval --step-height 0.28 --format markdown --out results/
-    suspension-eval --check-baseline             # CI: fail if peak pitch regressed
-    suspension-eval --scenario drop --rover rocker-bogie
-    suspension-eval --sweep step_height=0.2:0.32:0.04 --seeds 5 --jobs 2
-    suspension-eval --suite --jobs 2             # five-bar vs rocker-bogie on four terrains
-    suspension-eval --controller passive --video passive.gif
+    suspension-eval                                   # = run: every controller on the 32 cm step
+    suspension-eval run --controller sac --episodes 5
+    suspension-eval sweep step_height=0.2:0.32:0.04 --seeds 3 --jobs 2 --out sweep/
+    suspension-eval suite --jobs 2                    # five-bar vs rocker-bogie on four terrains
+    suspension-eval baseline check                    # CI: exit 1 if peak pitch regressed
+    suspension-eval video traversal.mp4 --controller passive,mpc
+    suspension-eval view --controller mpc             # MuJoCo's interactive viewer, real time
+    suspension-eval floor --step-height 0.25 0.32     # the mechanism's quasi-static floor
+
+``run`` is the default: a command line that starts with a flag (``suspension-eval
+--controller sac``) runs it. Bad input exits 2 with the value and the allowed
+range named, before anything runs or is written; an interrupt exits 130 and
+leaves nothing behind.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
+import math
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from suspension.controllers import available, describe
+from suspension.controllers import Controller, available, describe, make
+from suspension.controllers.sac import PolicyLoadError
+from suspension.estimation.factory import ESTIMATORS
 from suspension.estimation.imu import PRESETS
 from suspension.evaluation import baseline as bl
 from suspension.evaluation.harness import ControllerResult, Episode, evaluate
+from suspension.evaluation.metrics import NUMERIC_METRICS
 from suspension.evaluation.parallel import BACKENDS
 from suspension.evaluation.report import (
-    atomic_write,
-    check_writable,
     format_csv,
     format_json,
     format_markdown,
@@ -37,88 +44,274 @@ from suspension.evaluation.report import (
     settings_lines,
     trace_csv,
 )
-from suspension.evaluation.scenario import SCENARIOS, Scenario
 from suspension.evaluation.sweep import SWEEPABLE, SweepError
-from suspension.settings import SettingsError, check_choice, check_range
+from suspension.outputs import OutputError, check_writable, write_files
+from suspension.settings import SettingsError, check_range
+from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SimulationError
 from suspension.sim.scene import ROVERS
+from suspension.task import terrains
+from suspension.task.scenario import Scenario
 
+PROG = "suspension-eval"
 FORMATS = ("table", "json", "csv", "markdown")
 EPISODES_RANGE = (1, 1000)
+VIDEO_SUFFIXES = (".mp4", ".gif", ".png")
+SUBCOMMANDS = ("run", "sweep", "suite", "baseline", "video", "view", "floor")
+LEGACY_FLAGS = {
+    "--check-baseline": "suspension-eval baseline check",
+    "--update-baseline": "suspension-eval baseline update",
+    "--sweep": "suspension-eval sweep PARAM=START:STOP:STEP",
+    "--suite": "suspension-eval suite",
+}
+"""Flags of the former single parser, and the subcommand that replaces each."""
 
 
 class CliError(Exception):
     """A user error: printed without a traceback, exit code 2."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser."""
+INPUT_ERRORS = (CliError, SettingsError, SweepError, PolicyLoadError, OutputError)
+"""Errors that mean the input was wrong (exit 2), as opposed to a bug (a traceback)."""
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults shown after every flag's help; descriptions and examples kept as written."""
+
+
+# ----------------------------------------------------------------------------- argument types
+def _number(kind: type, name: str) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
+        try:
+            return kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {'whole ' if kind is int else ''}number") from None
+
+    parse.__name__ = name  # argparse names the type in its message
+    return parse
+
+
+_int = _number(int, "int")
+_float = _number(float, "float")
+
+
+def _path(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path: give a file or directory name")
+    return Path(text)
+
+
+# ----------------------------------------------------------------------------- flag groups
+def _controller_flags(p: argparse.ArgumentParser, *, one: bool = False, policy: bool = True) -> None:
     names = available()
-    p = argparse.ArgumentParser(
-        prog="suspension-eval",
-        description="Score rover suspension controllers on a step (peak chassis pitch first).",
-        epilog="controllers: " + "; ".join(f"{k}: {v}" for k, v in describe().items()),
-    )
-    p.add_argument("--controller", default="all", help=f"one of {', '.join(names)}, a comma list, or 'all' (default)")
-    p.add_argument("--scenario", default="step", help=f"terrain: {', '.join(SCENARIOS)} (default step)")
-    p.add_argument("--rover", default="fivebar", help=f"rover: {', '.join(ROVERS)} (default fivebar)")
-    p.add_argument("--step-height", type=float, default=0.32, metavar="M", help="step height, m (default 0.32)")
-    p.add_argument("--speed", type=float, default=0.7, metavar="MPS", help="forward speed, m/s (default 0.7)")
-    p.add_argument("--friction", type=float, default=1.0, metavar="MU", help="wheel-terrain friction (default 1.0)")
-    p.add_argument("--payload-kg", type=float, default=0.0, metavar="KG", help="payload on the chassis, kg")
-    p.add_argument(
-        "--imu-noise", default=Scenario.imu_noise, metavar="PRESET", help=f"IMU preset: {', '.join(PRESETS)}"
-    )
-    p.add_argument(
+    if one:
+        p.add_argument("--controller", default="mpc", help=f"the controller: one of {', '.join(names)}")
+    else:
+        p.add_argument("--controller", default="all", help=f"one of {', '.join(names)}, a comma list, or all")
+    if policy:
+        p.add_argument(
+            "--policy", type=_path, metavar="PATH", help="a saved SB3 model (SAC/TD3/DDPG/PPO) for the sac controller"
+        )
+
+
+def _scenario_flags(p: argparse.ArgumentParser, *, terrain: bool = True, seed_help: str = "") -> None:
+    g = p.add_argument_group("scenario")
+    if terrain:
+        g.add_argument(
+            "--scenario", "--terrain", dest="terrain", default="step", choices=terrains.available(), help="terrain"
+        )
+        g.add_argument("--rover", default="fivebar", choices=ROVERS, help="rover")
+        g.add_argument("--step-height", type=_float, default=0.32, metavar="M", help="step height (drop: its depth), m")
+        g.add_argument("--roughness", type=_float, default=0.03, metavar="M", help="RMS height of rough ground, m")
+    g.add_argument("--speed", type=_float, default=0.7, metavar="MPS", help="commanded forward speed, m/s")
+    g.add_argument("--friction", type=_float, default=1.0, metavar="MU", help="wheel-terrain sliding friction")
+    g.add_argument("--payload-kg", type=_float, default=0.0, metavar="KG", help="payload on the chassis, kg")
+    g.add_argument("--imu-noise", default=Scenario.imu_noise, choices=PRESETS, help="IMU noise preset")
+    g.add_argument("--estimator", default=Scenario.estimator, choices=list(ESTIMATORS), help="attitude estimator")
+    g.add_argument(
         "--spring-rate",
-        type=float,
-        default=Scenario.spring_rate,
+        type=_float,
+        default=PhysicsSettings.spring_rate,
         metavar="NM_PER_RAD",
         help="passive torsion spring rate, N m/rad",
     )
-    p.add_argument("--roughness", type=float, default=0.03, metavar="M", help="RMS height of rough ground, m")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
-    p.add_argument("--episodes", type=int, default=3, help="episodes per controller (default 3)")
-    p.add_argument("--format", default="table", help=f"output: {', '.join(FORMATS)} (default table)")
-    p.add_argument("--out", type=Path, metavar="DIR", help="write results.json, trace CSVs and plots here")
-    p.add_argument("--policy", type=Path, metavar="PATH", help="saved SB3 model for --controller sac")
-    p.add_argument("--no-floor", action="store_true", help="skip the quasi-static floor computation")
-    p.add_argument(
-        "--sweep",
-        metavar="PARAM=START:STOP:STEP",
-        help=f"sweep one scenario field ({', '.join(SWEEPABLE)}); PARAM=a,b,c lists values",
-    )
-    p.add_argument("--seeds", type=int, default=3, help="seeds per sweep or suite cell (default 3)")
-    p.add_argument("--suite", action="store_true", help="five-bar vs rocker-bogie on step, drop, asymmetric, rough")
-    p.add_argument("--jobs", type=int, default=1, help="parallel episodes for --sweep/--suite (default 1)")
-    p.add_argument("--backend", default="local", help=f"where --sweep/--suite episodes run: {', '.join(BACKENDS)}")
-    p.add_argument("--ray-address", help="an existing Ray cluster's address (default: start a local instance)")
-    p.add_argument(
-        "--video",
-        type=Path,
-        metavar="PATH",
-        help="render the first episode of each controller (.mp4, .gif, or .png for a still)",
-    )
+    g.add_argument("--seed", type=_int, default=0, help=seed_help or "seed of the first episode (episode i: seed + i)")
+
+
+def _parallel_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("parallel episodes")
+    g.add_argument("--seeds", type=_int, default=3, help="episodes (seeds) per cell")
+    g.add_argument("--jobs", type=_int, default=1, help="parallel worker processes")
+    g.add_argument("--backend", default="local", choices=BACKENDS, help="where the episodes run")
+    g.add_argument("--ray-address", help="an existing Ray cluster's address (default: start a local instance)")
+
+
+def _progress_flag(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument(
-        "--check-baseline",
-        nargs="?",
-        const=bl.default_path(),
-        type=Path,
-        metavar="FILE",
-        help="rerun the regression table and fail if peak pitch regressed (default: the shipped table)",
-    )
-    p.add_argument(
-        "--update-baseline",
-        nargs="?",
-        const=bl.default_path(),
-        type=Path,
-        metavar="FILE",
-        help="rerun the regression table and rewrite it",
-    )
-    return p
 
 
+def _examples(*lines: str) -> str:
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser: one subparser per subcommand."""
+    top = argparse.ArgumentParser(
+        prog=PROG,
+        description="Score rover suspension controllers on a step (peak chassis pitch first, failures named).",
+        formatter_class=_Formatter,
+        epilog=_examples(
+            "suspension-eval                                   # run every controller on the 32 cm step",
+            "suspension-eval run --controller sac --episodes 5",
+            "suspension-eval sweep speed=0.3:0.9:0.2 --jobs 2",
+            "suspension-eval baseline check",
+        )
+        + "\n\ncontrollers:\n"
+        + "\n".join(f"  {k}: {v}" for k, v in describe().items()),
+    )
+    sub = top.add_subparsers(dest="command", metavar="SUBCOMMAND", required=True)
+
+    run = sub.add_parser(
+        "run",
+        help="score controllers on one scenario (the default)",
+        description="Run seeded episodes of each controller on one scenario and print the comparison table.",
+        formatter_class=_Formatter,
+        epilog=_examples(
+            "suspension-eval run --controller sac",
+            "suspension-eval run --step-height 0.28 --speed 0.5 --episodes 5 --format markdown",
+            "suspension-eval run --controller pid,mpc --out results/ --video traversal.mp4",
+        ),
+    )
+    _controller_flags(run)
+    _scenario_flags(run)
+    run.add_argument("--episodes", type=_int, default=3, help="episodes per controller")
+    run.add_argument("--format", default="table", choices=FORMATS, help="output format")
+    run.add_argument("--wide", action="store_true", help="every metric in the table (default: the 120-column set)")
+    run.add_argument("--out", type=_path, metavar="DIR", help="write results.json, trace CSVs and plots here")
+    run.add_argument("--no-floor", action="store_true", help="skip the quasi-static floor computation")
+    run.add_argument(
+        "--video", type=_path, metavar="PATH", help="also render each controller's first episode (.mp4, .gif, .png)"
+    )
+    _progress_flag(run)
+    run.set_defaults(func=_run)
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="one scenario field over a range, every controller, several seeds per cell",
+        description="Sweep one scenario field; each cell: the metric's mean and 95%% t interval over the episodes "
+        "that crossed, with the failures counted.",
+        formatter_class=_Formatter,
+        epilog=_examples(
+            "suspension-eval sweep step_height=0.20:0.32:0.04 --seeds 3 --jobs 2 --out sweep/",
+            "suspension-eval sweep speed=0.3,0.5,0.7 --controller pid,mpc",
+            "suspension-eval sweep imu_noise=ideal,bmi088,mpu6050 --metric rms_pitch_deg",
+        ),
+    )
+    sweep.add_argument(
+        "spec", metavar="PARAM=START:STOP:STEP", help=f"PARAM=a,b,c lists values; PARAM one of {', '.join(SWEEPABLE)}"
+    )
+    _controller_flags(sweep)
+    _scenario_flags(sweep, seed_help="seed of each cell's first episode")
+    _parallel_flags(sweep)
+    sweep.add_argument("--metric", default="peak_pitch_deg", choices=NUMERIC_METRICS, help="the metric tabulated")
+    sweep.add_argument("--out", type=_path, metavar="DIR", help="write sweep.md and sweep.png here")
+    _progress_flag(sweep)
+    sweep.set_defaults(func=_sweep)
+
+    suite = sub.add_parser(
+        "suite",
+        help="five-bar controllers against the passive rocker-bogie on four terrains",
+        description="Every controller on the five-bar and the passive ones on the rocker-bogie, on the 32 cm step, "
+        "the 32 cm drop, a 20 cm step under the left wheels and 3 cm RMS rough ground.",
+        formatter_class=_Formatter,
+        epilog=_examples("suspension-eval suite --jobs 2", "suspension-eval suite --controller passive,mpc --seeds 5"),
+    )
+    _controller_flags(suite, policy=False)
+    _scenario_flags(suite, terrain=False, seed_help="seed of each cell's first episode")
+    _parallel_flags(suite)
+    suite.add_argument("--out", type=_path, metavar="DIR", help="write suite.md here")
+    _progress_flag(suite)
+    suite.set_defaults(func=_suite)
+
+    base = sub.add_parser(
+        "baseline",
+        help="the regression table of peak pitch: check or update",
+        description="Rerun the committed regression table (per controller and step height, seeds 0..2) and compare.",
+        formatter_class=_Formatter,
+        epilog=_examples("suspension-eval baseline check", "suspension-eval baseline update"),
+    )
+    bsub = base.add_subparsers(dest="action", metavar="ACTION", required=True)
+    check = bsub.add_parser(
+        "check",
+        help="rerun and exit 1 on a regression",
+        description="Exit 1 when a controller's peak pitch is worse than its baseline by more than the tolerance, "
+        "its success count changed, or a registered controller has no row.",
+        formatter_class=_Formatter,
+        epilog=_examples("suspension-eval baseline check", "suspension-eval baseline check --controller pid"),
+    )
+    check.add_argument("--file", type=_path, default=bl.default_path(), metavar="FILE", help="the baseline file")
+    check.add_argument("--controller", default="all", help="a comma list of controllers to check, or all")
+    _progress_flag(check)
+    update = bsub.add_parser(
+        "update",
+        help="rerun and rewrite the table",
+        description="Rerun every registered controller on the baseline's scenarios and rewrite the file.",
+        formatter_class=_Formatter,
+        epilog=_examples("suspension-eval baseline update", "suspension-eval baseline update --file my_table.json"),
+    )
+    update.add_argument("--file", type=_path, default=bl.default_path(), metavar="FILE", help="the baseline file")
+    _progress_flag(update)
+    base.set_defaults(func=_baseline)
+
+    video = sub.add_parser(
+        "video",
+        help="render each controller's traversal side by side (.mp4, .gif, or a .png still)",
+        description="Run one episode per controller and render it (camera following from the side, pitch trace "
+        "beside it). A .png is a still at the first controller's peak pitch.",
+        formatter_class=_Formatter,
+        epilog=_examples(
+            "suspension-eval video traversal.mp4 --controller passive,mpc",
+            "suspension-eval video peak.png --controller sac --step-height 0.28",
+        ),
+    )
+    video.add_argument("path", type=_path, metavar="PATH", help="output file: .mp4, .gif or .png")
+    _controller_flags(video)
+    _scenario_flags(video, seed_help="the episode's seed")
+    _progress_flag(video)
+    video.set_defaults(func=_video)
+
+    view = sub.add_parser(
+        "view",
+        help="watch one controller in MuJoCo's interactive viewer, in real time",
+        description="Open MuJoCo's viewer (mujoco.viewer.launch_passive) on the closed loop and step it in real time; "
+        "close the window (or wait --max-seconds) to end. Needs a display.",
+        formatter_class=_Formatter,
+        epilog=_examples(
+            "suspension-eval view --controller mpc", "suspension-eval view --controller passive --realtime 0.5"
+        ),
+    )
+    _controller_flags(view, one=True)
+    _scenario_flags(view, seed_help="the episode's seed")
+    view.add_argument("--realtime", type=_float, default=1.0, metavar="X", help="simulated seconds per wall second")
+    view.add_argument(
+        "--max-seconds", type=_float, metavar="S", help="close the viewer after this many wall seconds (default: never)"
+    )
+    view.set_defaults(func=_view)
+
+    _add_floor(sub)
+    return top
+
+
+def _add_floor(sub: Any) -> None:
+    """The ``floor`` subcommand, when its module is present."""
+    try:
+        from suspension.evaluation import floor_cmd  # type: ignore[attr-defined]
+    except ImportError:
+        return
+    floor_cmd.add_parser(sub)
+
+
+# ----------------------------------------------------------------------------- validation
 def _controllers(arg: str) -> list[str]:
     names = available()
     if arg == "all":
@@ -126,30 +319,81 @@ def _controllers(arg: str) -> list[str]:
     chosen = [c.strip() for c in arg.split(",") if c.strip()]
     bad = [c for c in chosen if c not in names]
     if bad or not chosen:
-        raise CliError(f"unknown controller {', '.join(bad) or repr(arg)}: choose from {', '.join(names)} or all")
-    return chosen
+        unknown = ", ".join(bad) or "controller"
+        raise CliError(f"--controller {arg!r}: unknown {unknown}; choose from {', '.join(names)} or all")
+    return list(dict.fromkeys(chosen))
 
 
-def _scenario(args: argparse.Namespace) -> Scenario:
+def _scenario(args: argparse.Namespace, **fixed: Any) -> Scenario:
+    fields = {
+        "speed": args.speed,
+        "friction": args.friction,
+        "payload_kg": args.payload_kg,
+        "imu_noise": args.imu_noise,
+        "estimator": args.estimator,
+        "spring_rate": args.spring_rate,
+        "seed": args.seed,
+    }
+    for key in ("terrain", "rover", "step_height", "roughness"):
+        if hasattr(args, key):
+            fields[key] = getattr(args, key)
+    fields.update(fixed)
     try:
-        check_range("episodes", args.episodes, *EPISODES_RANGE)
-        check_range("seeds", args.seeds, 1, 1000)
-        check_range("jobs", args.jobs, 1, 256)
-        check_choice("--backend", args.backend, BACKENDS)
-        return Scenario(
-            scenario=args.scenario,
-            rover=args.rover,
-            roughness=args.roughness,
-            step_height=args.step_height,
-            speed=args.speed,
-            friction=args.friction,
-            payload_kg=args.payload_kg,
-            imu_noise=args.imu_noise,
-            spring_rate=args.spring_rate,
-            seed=args.seed,
-        )
-    except (SettingsError, ValueError) as exc:
+        return Scenario(**fields)
+    except SettingsError as exc:
+        raise CliError(_flag_message(str(exc))) from None
+
+
+def _flag_message(message: str) -> str:
+    """A settings message in the flags' words: ``step height=0.9`` -> ``--step-height 0.9``."""
+    for name in ("step height", "speed", "friction", "payload", "spring rate", "roughness", "seed", "approach"):
+        flag = {"payload": "payload-kg"}.get(name, name.replace(" ", "-"))
+        if message.startswith(f"{name}="):
+            return f"--{flag} {message[len(name) + 1 :]}"
+    return message
+
+
+def _check_counts(args: argparse.Namespace) -> None:
+    try:
+        for name in ("episodes", "seeds"):
+            if hasattr(args, name):
+                check_range(f"--{name}", getattr(args, name), *EPISODES_RANGE)
+        if hasattr(args, "jobs"):
+            check_range("--jobs", args.jobs, 1, 256)
+    except SettingsError as exc:
         raise CliError(str(exc)) from None
+
+
+def _for_rover(controllers: list[str], rover: str, *, explicit: bool) -> list[str]:
+    """The controllers that can drive ``rover`` (the rocker-bogie is passive)."""
+    if rover == "fivebar":
+        return controllers
+    ok = [c for c in controllers if make(c).actuation == "passive"]
+    dropped = [c for c in controllers if c not in ok]
+    if dropped and explicit:
+        raise CliError(f"the {rover} rover is passive: {', '.join(dropped)} cannot drive it (use --controller passive)")
+    if dropped:
+        print(f"{PROG}: the {rover} rover is passive; skipping {', '.join(dropped)}", file=sys.stderr)
+    return ok
+
+
+def _policy_kwargs(args: argparse.Namespace, controllers: list[str]) -> dict[str, dict[str, Any]]:
+    """``{"sac": {"policy": PATH}}`` for ``--policy``, after checking the file loads and fits the task."""
+    if getattr(args, "policy", None) is None:
+        return {}
+    if "sac" not in controllers:
+        raise CliError("--policy applies to the sac controller: add sac to --controller")
+    make("sac", policy=str(args.policy))  # PolicyLoadError names the file and the reason
+    return {"sac": {"policy": str(args.policy)}}
+
+
+def _outputs(*, directory: Path | None = None, file: Path | None = None) -> None:
+    if directory is not None:
+        check_writable(directory, directory=True)
+    if file is not None:
+        if file.suffix.lower() not in VIDEO_SUFFIXES:
+            raise CliError(f"{file}: the file must end in {', '.join(VIDEO_SUFFIXES)}")
+        check_writable(file, directory=False)
 
 
 class Progress:
@@ -171,9 +415,10 @@ class Progress:
         self.metrics(result.metrics)
 
     def metrics(self, metrics: dict[str, Any]) -> None:
-        """Advance the bar, showing the last peak pitch."""
+        """Advance the bar, showing the last peak pitch (or how the episode failed)."""
         if self.bar is not None:
-            self.bar.set_postfix(peak_pitch=f"{metrics['peak_pitch_deg']:.1f}")
+            shown = f"{metrics['peak_pitch_deg']:.1f}" if metrics["success"] else str(metrics["outcome"])
+            self.bar.set_postfix(peak_pitch=shown)
             self.bar.update(1)
 
     def close(self) -> None:
@@ -184,180 +429,173 @@ class Progress:
 
 def compute_floor(scenario: Scenario) -> float | None:
     """The quasi-static floor on peak pitch (the five-bar on a step up; ``None`` elsewhere)."""
-    if scenario.scenario != "step" or scenario.rover != "fivebar":
+    if scenario.terrain != "step" or scenario.rover != "fivebar" or scenario.step_height <= 0.0:
         return None  # the floor solves the five-bar's climb of one face
-    if importlib.util.find_spec("suspension.evaluation.floor") is None:
-        return None
     from suspension.evaluation.floor import floor_deg
 
     return float(floor_deg(scenario))
 
 
+def _evaluate_all(
+    controllers: Sequence[str], scenario: Scenario, episodes: int, kwargs: dict[str, dict[str, Any]], progress: bool
+) -> list[ControllerResult]:
+    bar = Progress(len(controllers) * episodes, progress)
+    try:
+        return [
+            evaluate(name, scenario, episodes=episodes, on_episode=bar, controller_kwargs=kwargs.get(name))
+            for name in controllers
+        ]
+    finally:
+        bar.close()
+
+
+# ----------------------------------------------------------------------------- subcommands
 def _run(args: argparse.Namespace) -> int:
-    fmt = args.format
-    if fmt not in FORMATS:
-        raise CliError(f"--format {fmt!r} is not valid: choose one of {', '.join(FORMATS)}")
-    controllers = _controllers(args.controller)
+    _check_counts(args)
     scenario = _scenario(args)
-    controllers = _for_rover(controllers, scenario.rover, explicit=args.controller != "all")
-    kwargs: dict[str, dict[str, Any]] = {}
-    if args.policy is not None:
-        if controllers != ["sac"]:
-            raise CliError("--policy applies to --controller sac only")
-        if not args.policy.is_file():
-            raise CliError(f"--policy {args.policy}: no such file")
-        kwargs["sac"] = {"policy": str(args.policy)}
-    for target in (args.out, args.video.parent if args.video else None):
-        if target is not None:
-            try:
-                check_writable(target)
-            except OSError as exc:
-                raise CliError(f"{target} is not writable: {exc.strerror or exc}") from None
-    if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif", ".png"):
-        raise CliError(f"--video {args.video}: the file must end in .mp4, .gif or .png (a still)")
-    if args.sweep or args.suite:
-        return _many(args, controllers, scenario, kwargs)
-
-    progress = Progress(len(controllers) * args.episodes, not args.no_progress)
-    results: list[ControllerResult] = []
-    try:
-        for name in controllers:
-            results.append(
-                evaluate(
-                    name, scenario, episodes=args.episodes, on_episode=progress, controller_kwargs=kwargs.get(name)
-                )
-            )
-    finally:
-        progress.close()
+    controllers = _for_rover(_controllers(args.controller), scenario.rover, explicit=args.controller != "all")
+    kwargs = _policy_kwargs(args, controllers)
+    _outputs(directory=args.out, file=args.video)
+    results = _evaluate_all(controllers, scenario, args.episodes, kwargs, not args.no_progress)
     floor = None if args.no_floor else compute_floor(scenario)
-
-    render = {"table": format_table, "json": format_json, "csv": format_csv, "markdown": format_markdown}[fmt]
-    text = render(results, scenario, floor)
+    render = {"table": format_table, "json": format_json, "csv": format_csv, "markdown": format_markdown}[args.format]
+    text = render(results, scenario, floor, wide=args.wide)
+    files = output_files(results, scenario, floor) if args.out is not None else {}
+    video = _render(args.video, results, scenario, not args.no_progress) if args.video is not None else None
+    # Everything is rendered before the first byte is written, so a failure leaves nothing half done.
     if args.out is not None:
-        write_outputs(args.out, results, scenario, floor)
-    if args.video is not None:
-        from suspension.evaluation.video import render_video
-
-        render_video(args.video, results, scenario)
+        write_files(args.out, files)
+    if args.video is not None and video is not None:
+        write_files(args.video.parent, {args.video.name: video})
     print(text)
     return 0
 
 
-def _for_rover(controllers: list[str], rover: str, *, explicit: bool) -> list[str]:
-    """The controllers that can drive ``rover`` (the rocker-bogie is passive)."""
-    if rover == "fivebar":
-        return controllers
-    from suspension.controllers import make
-
-    ok = [c for c in controllers if make(c).actuation == "passive"]
-    dropped = [c for c in controllers if c not in ok]
-    if dropped and explicit:
-        raise CliError(f"the {rover} rover is passive: {', '.join(dropped)} cannot drive it (use passive)")
-    if dropped:
-        print(f"suspension-eval: the {rover} rover is passive; skipping {', '.join(dropped)}", file=sys.stderr)
-    return ok
-
-
-def _many(args: argparse.Namespace, controllers: list[str], scenario: Scenario, kwargs: dict[str, Any]) -> int:
-    """--sweep and --suite: many episodes through the parallel runner."""
-    from suspension.evaluation import suite as st
-    from suspension.evaluation import sweep as sw
-
-    if args.sweep and args.suite:
-        raise CliError("use --sweep or --suite, not both")
-    try:
-        spec = sw.Sweep.parse(args.sweep) if args.sweep else None
-        if spec is not None:
-            spec.scenarios(scenario)  # validate every value before running anything
-    except SweepError as exc:
-        raise CliError(str(exc)) from None
-    if spec is not None:
-        total = len(spec.values) * len(controllers) * args.seeds
-    else:
-        total = len(st.pairs(controllers)) * len(st.SUITE) * args.seeds
-    progress = Progress(total, not args.no_progress)
-    try:
-        if spec is not None:
-            cells = sw.run_sweep(
-                spec,
-                scenario,
-                controllers,
-                args.seeds,
-                jobs_n=args.jobs,
-                backend=args.backend,
-                ray_address=args.ray_address,
-                controller_kwargs=kwargs,
-                on_result=progress.result,
-            )
-            text = sw.markdown(cells, spec, "peak_pitch_deg")
-            files: dict[str, str | bytes] = {
-                "sweep.md": text + "\n",
-                "sweep.png": sw.plot_png(cells, spec, "peak pitch (deg)", f"Peak pitch against {spec.param}"),
-            }
-        else:
-            suite_cells = st.run_suite(
-                scenario,
-                controllers,
-                args.seeds,
-                jobs_n=args.jobs,
-                backend=args.backend,
-                ray_address=args.ray_address,
-                on_result=progress.result,
-            )
-            text = st.markdown(suite_cells)
-            files = {"suite.md": text + "\n"}
-    finally:
-        progress.close()
-    if args.out is not None:
-        for rel, data in files.items():
-            atomic_write(args.out / rel, data)
-    print(text)
-    print("", *settings_lines(scenario, args.seeds), sep="\n")
-    return 0
-
-
-def write_outputs(out: Path, results: Sequence[ControllerResult], scenario: Scenario, floor: float | None) -> None:
-    """results.json, one trace CSV per episode, and the three plots (each written atomically)."""
+def output_files(
+    results: Sequence[ControllerResult], scenario: Scenario, floor: float | None
+) -> dict[str, str | bytes]:
+    """``--out``'s files: results.json, one trace CSV per episode, and the plots."""
     from suspension.evaluation import plots
 
     files: dict[str, str | bytes] = {"results.json": format_json(results, scenario, floor) + "\n"}
     for r in results:
+        stem = r.controller.replace("/", "_").replace(":", "").replace(" ", "_")
         for e in r.episodes:
-            files[f"traces/{r.controller}_seed{e.seed}.csv"] = trace_csv(e.trace)
+            files[f"traces/{stem}_seed{e.seed}.csv"] = trace_csv(e.trace)
     files["pitch.png"] = plots.pitch_png(results, scenario)
     files["speed.png"] = plots.speed_png(results, scenario)
     files["links.png"] = plots.links_png(results, scenario)
-    # Everything is rendered before the first byte is written, so a failure leaves nothing half done.
-    for rel, data in files.items():
-        atomic_write(out / rel, data)
+    return files
+
+
+def _render(path: Path, results: Sequence[ControllerResult], scenario: Scenario, progress: bool) -> bytes:
+    """The video (or still) as bytes, written by the caller."""
+    import tempfile
+
+    from suspension.evaluation.video import render_video
+
+    # render_video writes atomically; render into a scratch directory and hand back the bytes.
+    with tempfile.TemporaryDirectory() as tmp:
+        target = Path(tmp) / f"video{path.suffix.lower()}"
+        render_video(target, results, scenario)
+        return target.read_bytes()
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from suspension.evaluation import sweep as sw
+
+    _check_counts(args)
+    scenario = _scenario(args)
+    controllers = _for_rover(_controllers(args.controller), scenario.rover, explicit=args.controller != "all")
+    kwargs = _policy_kwargs(args, controllers)
+    spec = sw.Sweep.parse(args.spec)
+    spec.scenarios(scenario)  # validate every value before running anything
+    _outputs(directory=args.out)
+    bar = Progress(len(spec.values) * len(controllers) * args.seeds, not args.no_progress)
+    try:
+        cells = sw.run_sweep(
+            spec,
+            scenario,
+            controllers,
+            args.seeds,
+            metric=args.metric,
+            jobs_n=args.jobs,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            controller_kwargs=kwargs,
+            on_result=bar.result,
+        )
+    finally:
+        bar.close()
+    text = sw.markdown(cells, spec, args.metric)
+    footer = settings_lines(dataclasses.replace(scenario, **{spec.param: spec.values[0]}), args.seeds)
+    footer[0] = footer[0].replace("scenario: ", f"scenario ({spec.param} swept, first value shown): ", 1)
+    if args.out is not None:
+        write_files(
+            args.out,
+            {
+                "sweep.md": text + "\n",
+                "sweep.png": sw.plot_png(cells, spec, args.metric, f"{args.metric} against {spec.param}"),
+            },
+        )
+    print(text)
+    print("", *footer, sep="\n")
+    return 0
+
+
+def _suite(args: argparse.Namespace) -> int:
+    from suspension.evaluation import suite as st
+
+    _check_counts(args)
+    scenario = _scenario(args)
+    controllers = _controllers(args.controller)
+    _outputs(directory=args.out)
+    bar = Progress(len(st.pairs(controllers)) * len(st.SUITE) * args.seeds, not args.no_progress)
+    try:
+        cells = st.run_suite(
+            scenario,
+            controllers,
+            args.seeds,
+            jobs_n=args.jobs,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            on_result=bar.result,
+        )
+    finally:
+        bar.close()
+    text = st.markdown(cells)
+    if args.out is not None:
+        write_files(args.out, {"suite.md": text + "\n"})
+    print(text)
+    footer = settings_lines(scenario, args.seeds)
+    footer[0] = footer[0].replace("scenario: ", "scenario (terrain, height and rover per column and row): ", 1)
+    print("", *footer, sep="\n")
+    return 0
 
 
 def _baseline(args: argparse.Namespace) -> int:
-    if args.check_baseline is not None and args.update_baseline is not None:
-        raise CliError("use --check-baseline or --update-baseline, not both")
-    if args.check_baseline is not None:
-        path = Path(args.check_baseline)
+    path = Path(args.file)
+    if args.action == "check":
         if not path.is_file():
-            raise CliError(f"--check-baseline {path}: no such file (make one with --update-baseline)")
+            raise CliError(f"--file {path}: no such file (make one: suspension-eval baseline update --file {path})")
         try:
             doc = bl.load(path)
             base = bl.base_scenario(doc)
-        except (ValueError, SettingsError, KeyError) as exc:
-            raise CliError(f"--check-baseline {path}: {exc}") from None
+        except (ValueError, KeyError) as exc:
+            raise CliError(f"--file {path}: {exc}") from None
         heights, episodes, tol = doc["heights"], int(doc["episodes"]), float(doc["tolerance_deg"])
+        controllers = _controllers(args.controller)
     else:
-        path = Path(args.update_baseline)
+        check_writable(path, directory=False)
         base = dataclasses.replace(Scenario(), seed=0)
         heights, episodes, tol = list(bl.DEFAULT_HEIGHTS), bl.DEFAULT_EPISODES, bl.DEFAULT_TOLERANCE_DEG
-    controllers = _controllers(args.controller)
-    if args.update_baseline is not None and args.controller != "all":
-        raise CliError("--update-baseline rewrites the whole table: drop --controller")
-    progress = Progress(len(controllers) * len(heights) * episodes, not args.no_progress)
+        controllers = available()
+    bar = Progress(len(controllers) * len(heights) * episodes, not args.no_progress)
     try:
-        rows = bl.run(controllers, base, heights, episodes, on_episode=progress)
+        rows = bl.run(controllers, base, heights, episodes, on_episode=bar)
     finally:
-        progress.close()
-    if args.update_baseline is not None:
+        bar.close()
+    if args.action == "update":
         bl.write(path, rows, base, heights, episodes, tol)
         print(bl.markdown(bl.compare(rows, rows, tol), tol))
         print(f"\nwrote {path}")
@@ -368,19 +606,97 @@ def _baseline(args: argparse.Namespace) -> int:
     return 1 if any(v.failed for v in verdicts) else 0
 
 
+def _video(args: argparse.Namespace) -> int:
+    scenario = _scenario(args)
+    controllers = _for_rover(_controllers(args.controller), scenario.rover, explicit=args.controller != "all")
+    kwargs = _policy_kwargs(args, controllers)
+    _outputs(file=args.path)
+    results = _evaluate_all(controllers, scenario, 1, kwargs, not args.no_progress)
+    data = _render(args.path, results, scenario, not args.no_progress)
+    write_files(args.path.parent, {args.path.name: data})
+    print(f"wrote {args.path}")
+    return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    import mujoco.viewer
+
+    from suspension.task import rules
+    from suspension.task.loop import build_loop
+
+    names = _controllers(args.controller)
+    if len(names) != 1:
+        raise CliError(f"--controller {args.controller!r}: view shows one controller at a time")
+    try:
+        check_range("--realtime", args.realtime, 0.01, 100.0)
+        if args.max_seconds is not None:
+            check_range("--max-seconds", args.max_seconds, 0.1, 86400.0, unit="s")
+    except SettingsError as exc:
+        raise CliError(str(exc)) from None
+    scenario = _scenario(args)
+    _for_rover(names, scenario.rover, explicit=True)
+    kwargs = _policy_kwargs(args, names)
+    ctrl: Controller = make(names[0], **kwargs.get(names[0], {}))
+    loop = build_loop(scenario, ctrl.actuation, scenario.seed)
+    obs = loop.reset(seed=scenario.seed, speed=scenario.speed)
+    ctrl.reset(seed=scenario.seed)
+    sim = loop.sim
+    limit = scenario.limit()
+    start = time.perf_counter()
+    outcome = ""
+    peak = 0.0
+    with mujoco.viewer.launch_passive(sim.model, sim.data) as viewer:
+        while viewer.is_running():
+            wall = time.perf_counter() - start
+            if args.max_seconds is not None and wall >= args.max_seconds:
+                break
+            if not outcome:
+                obs = loop.step(ctrl.act(obs))
+                truth = loop.truth()
+                peak = max(peak, abs(truth.pitch))
+                if rules.flipped(truth.pitch, truth.roll):
+                    outcome = "flipped"
+                elif sim.overturned():
+                    outcome = "overturned"
+                elif rules.crossed(sim):
+                    outcome = "crossed"
+                elif sim.time >= limit:
+                    outcome = "timeout"
+                if outcome:
+                    print(f"{ctrl.name}: {outcome} at t={sim.time:.2f} s, peak pitch {math.degrees(peak):.2f} deg")
+                viewer.sync()
+            # Real time: wait until the wall clock catches up with the simulation.
+            lag = sim.time / args.realtime - (time.perf_counter() - start)
+            time.sleep(max(0.0, min(lag, 0.05)) if not outcome else 0.05)
+    return 0
+
+
+# ----------------------------------------------------------------------------- entry point
+def _with_default_subcommand(argv: list[str]) -> list[str]:
+    for flag, replacement in LEGACY_FLAGS.items():
+        if any(a == flag or a.startswith(flag + "=") for a in argv):
+            raise CliError(f"{flag} is now a subcommand: use `{replacement}` (see suspension-eval --help)")
+    if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help")):
+        return ["run", *argv]
+    return argv
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``suspension-eval``."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args_in = list(sys.argv[1:] if argv is None else argv)
     try:
-        if args.check_baseline is not None or args.update_baseline is not None:
-            return _baseline(args)
-        return _run(args)
-    except CliError as exc:
-        print(f"suspension-eval: error: {exc}", file=sys.stderr)
+        parsed = build_parser().parse_args(_with_default_subcommand(args_in))
+        return int(parsed.func(parsed))
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2), already printed
+        return int(exc.code) if isinstance(exc.code, int) else 2
+    except INPUT_ERRORS as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; nothing was written", file=sys.stderr)
+        return 130
     except SimulationError as exc:
-        print(f"suspension-eval: simulation diverged: {exc}", file=sys.stderr)
+        print(f"{PROG}: simulation diverged: {exc}", file=sys.stderr)
         return 3
 
 

@@ -40,17 +40,12 @@ import functools
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
-from suspension.sim.kinematics import FiveBar, FiveBarGeometry
-from suspension.sim.scene import WHEEL_RADIUS, asset_path
+from suspension.sim.kinematics import LINK_LIMIT, FiveBar, shipped_fivebar
+from suspension.sim.scene import WHEEL_RADIUS
+from suspension.types import Array
 
-Array = NDArray[np.float64]
-
-LINK_LIMIT = math.radians(37.0)
-"""Control-link range, rad (the same limit the sim clips to)."""
 DEFAULT_GRID = 181
 """Link-angle grid points per axis (0.41 deg spacing over +/-37 deg)."""
 DEFAULT_PATH_POINTS = 24
@@ -76,11 +71,9 @@ class FloorPoint:
     """Rear link angle of the minimiser, rad."""
 
 
-@functools.cache
 def default_fivebar() -> FiveBar:
     """The left side's five-bar of the shipped rover model (the right side mirrors it)."""
-    model = mujoco.MjModel.from_xml_path(str(asset_path("rover.xml")))
-    return FiveBar(FiveBarGeometry.from_model(model, "left"))
+    return shipped_fivebar()
 
 
 def climb_path(height: float, n: int = DEFAULT_PATH_POINTS, radius: float = WHEEL_RADIUS) -> Array:
@@ -215,7 +208,7 @@ def floor_deg(scenario: object, *, grid: int = DEFAULT_GRID, path_points: int = 
     no reachable pose keeps all six wheels on the terrain.
 
     Args:
-        scenario: A :class:`~suspension.evaluation.scenario.Scenario` (anything
+        scenario: A :class:`~suspension.task.scenario.Scenario` (anything
             with a ``step_height`` attribute in metres) or a height in metres.
         grid: Link-angle grid points per axis (accuracy about a tenth of the
             spacing, 74/(grid-1) deg).

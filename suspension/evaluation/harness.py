@@ -1,16 +1,27 @@
 """Run controllers on scenarios, record traces, score them from ground truth.
 
-An episode resets the rover on the scenario's terrain, then once per control
-period asks the controller for link targets (timing the call), steps the
-closed loop and records a row of the trace. It ends when the rover has crossed
-(plus :data:`SETTLE_TIME` to catch the last wheel's rebound), flips, or runs
-out of time. Controllers only ever see the :class:`~suspension.controllers.base.Observation`.
+An episode builds (or reuses) the scenario's closed loop with
+:func:`~suspension.task.loop.build_loop`, resets it and the controller with the
+episode seed, then once per control period asks the controller for link
+targets (timing the call), steps the loop and records a row of the trace. It
+ends by the task's rules (:mod:`suspension.task.rules`): crossed (plus
+:data:`~suspension.task.rules.SETTLE_TIME` to catch the last wheel's rebound),
+flipped, a bogie overturned, or out of time, and names its ``outcome``
+(``crossed``, ``stalled``, ``flipped``, ``overturned``, ``timeout``).
+Controllers only ever see the :class:`~suspension.task.observation.Observation`.
+
+A :class:`ControllerResult` summarises its episodes so that failure looks like
+failure: the outcome counts are over every episode, while the performance
+figures (peak pitch and every other metric's mean, min and max) are over the
+episodes that crossed only; a controller that crossed none has no figures
+(NaN), never the figures of its failed runs.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,15 +29,12 @@ from typing import Any
 import numpy as np
 
 from suspension.controllers import Controller, make
-from suspension.evaluation.metrics import TRACE_COLUMNS, Array, aggregate, episode_metrics
-from suspension.evaluation.scenario import Scenario
-from suspension.loop import ClosedLoop
-from suspension.sim.rover import RoverSim
-
-SETTLE_TIME = 1.0
-"""Seconds recorded after crossing."""
-FLIP_LIMIT = math.radians(60.0)
-"""|pitch| or |roll| beyond which the rover counts as flipped."""
+from suspension.controllers.base import label
+from suspension.evaluation.metrics import TRACE_COLUMNS, aggregate, episode_metrics
+from suspension.task import rules
+from suspension.task.loop import ClosedLoop, build_loop
+from suspension.task.scenario import Scenario
+from suspension.types import Array
 
 
 @dataclass
@@ -45,24 +53,31 @@ class ControllerResult:
     """A controller's episodes on one scenario, and their aggregate."""
 
     controller: str
+    """How the results name the controller (its registry name, or a loaded policy's algorithm and file)."""
     episodes: list[Episode] = field(default_factory=list)
+    actuation: str = "servo"
+    """``servo`` or ``passive`` (which plant the episodes ran on)."""
 
     @property
     def summary(self) -> dict[str, dict[str, float]]:
-        """Mean/min/max of every metric over the episodes."""
-        return aggregate([e.metrics for e in self.episodes])
+        """Mean/min/max of every metric: outcome rates over every episode, the rest over crossing ones only."""
+        return summarise([e.metrics for e in self.episodes])
+
+    @property
+    def outcomes(self) -> dict[str, int]:
+        """How many episodes ended in each outcome (every outcome named, zeros included)."""
+        return count_outcomes([e.metrics for e in self.episodes])
 
 
-def make_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> ClosedLoop:
-    """The closed loop (sim + IMU + estimator) for a scenario, actuation and episode seed."""
-    sim = RoverSim(
-        scenario.terrain(seed if seed is not None else scenario.seed),
-        scenario.plant(),
-        actuation=actuation,
-        payload_kg=scenario.payload_kg,
-        rover=scenario.rover,
-    )
-    return ClosedLoop(sim, imu_noise=scenario.imu_noise)
+def summarise(episodes: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """:func:`~suspension.evaluation.metrics.aggregate` with failures kept out of the performance figures."""
+    return aggregate(episodes, performance=[e for e in episodes if e["success"]])
+
+
+def count_outcomes(episodes: Iterable[dict[str, Any]]) -> dict[str, int]:
+    """Episodes per outcome, in the order of :data:`~suspension.task.rules.OUTCOMES`."""
+    counts = Counter(str(e["outcome"]) for e in episodes)
+    return {k: counts.get(k, 0) for k in rules.OUTCOMES}
 
 
 def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: ClosedLoop | None = None) -> Episode:
@@ -71,29 +86,30 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
     Args:
         controller: The controller (reset here with ``seed``).
         scenario: The scenario.
-        seed: Seed of this episode (noise realisation, controller randomness).
+        seed: Seed of this episode (noise realisation, seeded terrain, controller randomness).
         loop: A closed loop built for this scenario and the controller's
-            actuation, to reuse between episodes; built if ``None``.
+            actuation, to reuse between episodes; built if ``None`` or if it
+            was built on another terrain.
     """
     if scenario.rover != "fivebar" and controller.actuation != "passive":
         raise ValueError(f"the {scenario.rover} rover is passive: controller {controller.name!r} cannot drive it")
-    terrain = scenario.terrain(seed)
+    terrain = scenario.build_terrain(seed)
     if loop is None or loop.sim.terrain != terrain:
-        loop = make_loop(scenario, controller.actuation, seed)
+        loop = build_loop(scenario, controller.actuation, seed)
     sim = loop.sim
     obs = loop.reset(seed=seed, speed=scenario.speed)
     controller.reset(seed=seed)
     faces = sim.faces()
     face = faces[0] if faces else None
-    limit = scenario.limit()
-    n_max = math.ceil(limit * scenario.physics.control_hz)
+    hz = scenario.physics.control_hz
+    n_max = math.ceil(scenario.limit() * hz)
     rows = np.full((n_max, len(TRACE_COLUMNS)), np.nan)
     qpos = np.zeros((n_max, sim.model.nq))
     col = {name: i for i, name in enumerate(TRACE_COLUMNS)}
     cross_index: int | None = None
-    flipped = overturned = False
+    outcome = ""
     finish = sim.finish_x()
-    settle_steps = int(SETTLE_TIME * scenario.physics.control_hz)
+    settle_steps = int(rules.SETTLE_TIME * hz)
     n = 0
     prev_vz = float(sim.chassis_velocity()[2])
     dt = scenario.physics.control_dt
@@ -126,26 +142,32 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         row[col["ctrl_time"]] = ctrl_time
         row[col["front_axle_x"]] = wheels[[0, 3], 0].max()
         qpos[n] = sim.data.qpos
-        if abs(truth.pitch) > FLIP_LIMIT or abs(truth.roll) > FLIP_LIMIT:
-            flipped = True
+        if rules.flipped(truth.pitch, truth.roll):
+            outcome = "flipped"
             break
         if sim.overturned():
-            overturned = True
+            outcome = "overturned"
             break
         if cross_index is None and bool(np.all(wheels[:, 0] > finish)):
             cross_index = n
         if cross_index is not None and n - cross_index >= settle_steps:
             break
     trace = {name: rows[: n + 1, i].copy() for name, i in col.items()}
+    detail = ""
+    if not outcome:
+        if cross_index is not None:
+            outcome = "crossed"
+        else:
+            outcome = rules.timeout_outcome(trace["x"], hz)
+            detail = rules.held_wheels(sim)
     metrics = episode_metrics(
-        trace, face_x=face.x if face else None, cross_index=cross_index, flipped=flipped, overturned=overturned
+        trace,
+        face_x=face.x if face else None,
+        cross_index=cross_index,
+        outcome=outcome,
+        failure=f"{outcome} ({detail})" if detail else outcome,
     )
     return Episode(seed=seed, trace=trace, metrics=metrics, qpos=qpos[: n + 1].copy())
-
-
-def crossed(sim: RoverSim) -> bool:
-    """Whether every wheel is past the terrain's finish line (for a step: on top, past the face)."""
-    return bool(np.all(sim.wheel_positions()[:, 0] > sim.finish_x()))
 
 
 def evaluate(
@@ -167,10 +189,10 @@ def evaluate(
     """
     ctrl = make(controller, **(controller_kwargs or {})) if isinstance(controller, str) else controller
     loop: ClosedLoop | None = None
-    result = ControllerResult(controller=ctrl.name)
+    result = ControllerResult(controller=label(ctrl), actuation=ctrl.actuation)
     for seed in seeds(scenario, episodes):
-        if loop is None or loop.sim.terrain != scenario.terrain(seed):
-            loop = make_loop(scenario, ctrl.actuation, seed)
+        if loop is None or loop.sim.terrain != scenario.build_terrain(seed):
+            loop = build_loop(scenario, ctrl.actuation, seed)
         ep = run_episode(ctrl, scenario, seed, loop)
         result.episodes.append(ep)
         if on_episode is not None:

@@ -14,12 +14,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
-
-PITCH_LIMIT_DEG = 20.0
-"""The paper's pitch limit."""
+from suspension.settings import check_choice
+from suspension.task.rules import OUTCOMES, PITCH_LIMIT_DEG
+from suspension.types import Array
 
 TRACE_COLUMNS = (
     "t",
@@ -59,7 +57,34 @@ TRACE_COLUMNS = (
     "ctrl_time",
     "front_axle_x",
 )
-"""Columns of a trace; angles in rad, lengths in m, torques in N m, times in s."""
+"""Columns of a trace in memory; angles in rad, lengths in m, torques in N m, times in s."""
+
+_ANGLES = ("pitch_true", "roll_true", "yaw_true", "pitch_est", "roll_est")
+TRACE_UNITS: dict[str, tuple[str, float]] = {
+    "t": ("s", 1.0),
+    "x": ("m", 1.0),
+    "z": ("m", 1.0),
+    "speed": ("mps", 1.0),
+    **{k: ("deg", math.degrees(1.0)) for k in _ANGLES},
+    "pitch_rate_true": ("dps", math.degrees(1.0)),
+    "vertical_accel": ("mps2", 1.0),
+    **{f"{p}_{s}": ("deg", math.degrees(1.0)) for p in ("link", "cmd") for s in ("rl", "rr", "fl", "fr")},
+    **{f"torque_{s}": ("nm", 1.0) for s in ("rl", "rr", "fl", "fr")},
+    **{f"rate_{s}": ("dps", math.degrees(1.0)) for s in ("rl", "rr", "fl", "fr")},
+    **{f"contact_{w}": ("bool", 1.0) for w in ("fl", "ml", "rl", "fr", "mr", "rr")},
+    "closure_violation": ("mm", 1e3),
+    "ctrl_time": ("us", 1e6),
+    "front_axle_x": ("m", 1.0),
+}
+"""Unit written into each trace CSV header (``pitch_true_deg``) and the factor from the in-memory value.
+
+The CSV speaks the reports' units (degrees, mm, microseconds) and names them, so a
+column is never read in the wrong unit; ``mps`` is m/s, ``dps`` deg/s, ``nm`` N m."""
+
+
+def csv_header(column: str) -> str:
+    """The CSV header of a trace column, with its unit: ``pitch_true`` -> ``pitch_true_deg``."""
+    return f"{column}_{TRACE_UNITS[column][0]}"
 
 METRICS = {
     "success": "crossed without flipping or overturning a bogie within the time limit",
@@ -87,10 +112,15 @@ METRICS = {
     "est_roll_rms_err_deg": "estimator roll RMS error, deg",
     "est_pitch_peak_err_deg": "estimator pitch peak error, deg",
     "est_roll_peak_err_deg": "estimator roll peak error, deg",
+    "outcome": "how the episode ended: crossed, stalled (held at a face), flipped, overturned or timeout",
+    "failure": "a failed episode's outcome and the wheels held, e.g. 'stalled (rear wheels at the face)'",
 }
 """Every metric an episode reports, with its meaning (the JSON schema)."""
 
 BOOL_METRICS = ("success", "crossed", "flipped", "overturned", "exceeded_20deg")
+TEXT_METRICS = ("outcome", "failure")
+"""Metrics that are words, not numbers (never aggregated)."""
+NUMERIC_METRICS = tuple(k for k in METRICS if k not in TEXT_METRICS)
 
 
 def _rms(x: Array) -> float:
@@ -113,8 +143,8 @@ def episode_metrics(
     *,
     face_x: float | None,
     cross_index: int | None,
-    flipped: bool,
-    overturned: bool = False,
+    outcome: str,
+    failure: str = "",
 ) -> dict[str, Any]:
     """All of :data:`METRICS` for one episode.
 
@@ -122,9 +152,11 @@ def episode_metrics(
         trace: The recorded trace (:data:`TRACE_COLUMNS`).
         face_x: World x of the face, or ``None`` on flat ground.
         cross_index: Trace index at which the rover crossed, or ``None``.
-        flipped: Whether the episode ended in a flip.
-        overturned: Whether the episode ended in a bogie overturn.
+        outcome: How the episode ended (:data:`~suspension.task.rules.OUTCOMES`).
+        failure: A failed episode's outcome with its detail (``stalled (rear wheels at the face)``).
     """
+    check_choice("outcome", outcome, OUTCOMES)
+    flipped, overturned = outcome == "flipped", outcome == "overturned"
     t = trace["t"]
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     deg = math.degrees
@@ -163,14 +195,26 @@ def episode_metrics(
         "est_roll_rms_err_deg": deg(_rms(roll_err)),
         "est_pitch_peak_err_deg": deg(float(np.max(np.abs(pitch_err)))),
         "est_roll_peak_err_deg": deg(float(np.max(np.abs(roll_err)))),
+        "outcome": outcome,
+        "failure": "" if outcome == "crossed" else (failure or outcome),
     }
 
 
-def aggregate(episodes: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, float]]:
-    """Mean, min and max of each metric over episodes (booleans as rates)."""
+def aggregate(
+    episodes: Sequence[Mapping[str, Any]], performance: Sequence[Mapping[str, Any]] | None = None
+) -> dict[str, dict[str, float]]:
+    """Mean, min and max of each numeric metric (booleans as rates).
+
+    Args:
+        episodes: Every episode: the boolean (outcome) metrics are rates over these.
+        performance: The episodes the other metrics are taken over (default: all of them);
+            the harness passes the crossing episodes, so a failed run never enters a headline figure.
+    """
     out: dict[str, dict[str, float]] = {}
-    for key in METRICS:
-        vals = np.array([float(e[key]) for e in episodes], dtype=float)
+    perf = episodes if performance is None else performance
+    for key in NUMERIC_METRICS:
+        pool = episodes if key in BOOL_METRICS else perf
+        vals = np.array([float(e[key]) for e in pool], dtype=float)
         finite = vals[np.isfinite(vals)]
         if len(finite) == 0:
             out[key] = {"mean": math.nan, "min": math.nan, "max": math.nan}

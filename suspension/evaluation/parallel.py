@@ -18,10 +18,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from suspension.controllers import Controller, make
-from suspension.evaluation.harness import Episode, make_loop, run_episode
-from suspension.evaluation.scenario import Scenario
-from suspension.loop import ClosedLoop
+from suspension.controllers.base import label
+from suspension.evaluation.harness import Episode, run_episode
 from suspension.settings import check_choice, check_range
+from suspension.task.loop import ClosedLoop, build_loop
+from suspension.task.scenario import Scenario
 
 BACKENDS = ("local", "ray")
 
@@ -43,6 +44,8 @@ class JobResult:
 
     job: Job
     metrics: dict[str, Any]
+    label: str = ""
+    """How results name the controller (a loaded policy's algorithm and file, else its name)."""
 
 
 _CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...]], Controller] = {}
@@ -55,15 +58,15 @@ def run_job(job: Job) -> JobResult:
     ctrl = _CONTROLLERS.get(key)
     if ctrl is None:
         ctrl = _CONTROLLERS[key] = make(job.controller, **dict(job.controller_kwargs))
-    terrain = job.scenario.terrain(job.seed)
+    terrain = job.scenario.build_terrain(job.seed)
     lkey = (job.scenario, ctrl.actuation, terrain)
     loop = _LOOPS.get(lkey)
     if loop is None:
         if len(_LOOPS) > 32:  # seeded terrains make new keys every episode: keep memory bounded
             _LOOPS.clear()
-        loop = _LOOPS[lkey] = make_loop(job.scenario, ctrl.actuation, job.seed)
+        loop = _LOOPS[lkey] = build_loop(job.scenario, ctrl.actuation, job.seed)
     ep: Episode = run_episode(ctrl, job.scenario, job.seed, loop)
-    return JobResult(job=job, metrics=ep.metrics)
+    return JobResult(job=job, metrics=ep.metrics, label=label(ctrl))
 
 
 def _init_worker() -> None:

@@ -19,7 +19,7 @@ import numpy as np
 
 from suspension.evaluation.harness import ControllerResult
 from suspension.evaluation.metrics import PITCH_LIMIT_DEG
-from suspension.evaluation.scenario import Scenario
+from suspension.task.scenario import Scenario
 
 
 def _png(fig: plt.Figure) -> bytes:

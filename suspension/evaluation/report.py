@@ -1,7 +1,15 @@
-"""Render evaluation results: text and markdown tables, JSON, CSV, plots.
+"""Render evaluation results: text and markdown tables, JSON, CSV, and their safe writing.
 
 Every table carries the scenario and the plant settings it was run on, so a
-number is never shown without the physics that produced it.
+number is never shown without the physics that produced it. Success comes
+first: the ``crossed`` column counts every episode and ``failures`` names how
+the others ended; every other figure is over the episodes that crossed only
+(``-`` when none did), and the failed episodes are listed under the table.
+The default table fits 120 columns; ``wide`` adds every other metric.
+
+Files are written with :func:`suspension.outputs.write_files`: everything is
+rendered first, then written to temporary names and renamed, and a failure or
+an interrupt removes what the batch wrote and the directories it created.
 """
 
 from __future__ import annotations
@@ -10,21 +18,31 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 from suspension.evaluation.harness import ControllerResult
-from suspension.evaluation.metrics import BOOL_METRICS, METRICS, TRACE_COLUMNS
-from suspension.evaluation.scenario import Scenario
+from suspension.evaluation.metrics import BOOL_METRICS, METRICS, TRACE_COLUMNS, TRACE_UNITS, csv_header
+from suspension.evaluation.sweep import failure_counts
+from suspension.task.scenario import Scenario
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
-# (header, metric, format) of the comparison table's columns.
+# (header, metric, format) of the default comparison table's columns (fits 120 columns).
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
-    ("success", "success", "rate"),
+    ("crossed", "success", "rate"),
+    ("failures", "failures", "failures"),
+    ("peak pitch deg", "peak_pitch_deg", "range"),
+    ("rms deg", "rms_pitch_deg", "mean"),
+    ("roll deg", "peak_roll_deg", "mean"),
+    ("cross s", "time_to_cross_s", "mean"),
+    ("energy J", "link_energy_j", "mean"),
+    ("ctrl us", "ctrl", "ctrl"),
+)
+# ``--wide``: every metric of the table.
+WIDE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("crossed", "success", "rate"),
+    ("failures", "failures", "failures"),
     ("peak pitch deg", "peak_pitch_deg", "range"),
     ("rms pitch deg", "rms_pitch_deg", "mean"),
     ("peak roll deg", "peak_roll_deg", "mean"),
@@ -43,13 +61,18 @@ def _fmt(x: float, digits: int = 2) -> str:
     return "nan" if not math.isfinite(x) else f"{x:.{digits}f}"
 
 
-def _cell(summary: Mapping[str, Mapping[str, float]], metric: str, kind: str, n: int) -> str:
+def _cell(res: ControllerResult, summary: Mapping[str, Mapping[str, float]], metric: str, kind: str) -> str:
+    n = len(res.episodes)
+    if kind == "failures":
+        return failure_counts([e.metrics for e in res.episodes]) or "-"
     if kind == "rate":
         hits = round(summary[metric]["mean"] * n)
         return f"{hits}/{n}"
+    if not any(e.metrics["success"] for e in res.episodes):
+        return "-"  # no episode crossed: no figures, never those of the failed runs
     if kind == "range":
         s = summary[metric]
-        if n == 1:
+        if sum(bool(e.metrics["success"]) for e in res.episodes) == 1:
             return _fmt(s["mean"])
         return f"{_fmt(s['mean'])} [{_fmt(s['min'])}-{_fmt(s['max'])}]"
     if kind == "speed":
@@ -59,35 +82,46 @@ def _cell(summary: Mapping[str, Mapping[str, float]], metric: str, kind: str, n:
     return _fmt(summary[metric]["mean"])
 
 
-def table_rows(results: Sequence[ControllerResult], floor_deg: float | None) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of the comparison table."""
-    header = ["controller", *(h for h, _, _ in TABLE_COLUMNS)]
+def table_rows(
+    results: Sequence[ControllerResult], floor_deg: float | None, *, wide: bool = False
+) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the comparison table (``wide``: every metric)."""
+    columns = WIDE_COLUMNS if wide else TABLE_COLUMNS
+    header = ["controller", *(h for h, _, _ in columns)]
     if floor_deg is not None:
-        header.insert(3, "floor deg")
+        header.insert(4, "floor deg")
     rows = []
     for res in results:
-        summ, n = res.summary, len(res.episodes)
-        row = [res.controller, *(_cell(summ, m, k, n) for _, m, k in TABLE_COLUMNS)]
+        summ = res.summary
+        row = [res.controller, *(_cell(res, summ, m, k) for _, m, k in columns)]
         if floor_deg is not None:
-            row.insert(3, _fmt(floor_deg))
+            row.insert(4, _fmt(floor_deg))
         rows.append(row)
     return header, rows
+
+
+def failure_lines(results: Sequence[ControllerResult]) -> list[str]:
+    """One line per failed episode: controller, seed and how it failed (empty when every episode crossed)."""
+    return [
+        f"failed: {r.controller} seed {e.seed}: {e.metrics['failure']}"
+        for r in results
+        for e in r.episodes
+        if not e.metrics["success"]
+    ]
+
+
+def figures_note() -> str:
+    """What the figures are taken over (printed under every table)."""
+    return "figures over the episodes that crossed; crossed and failures count every episode"
 
 
 def settings_lines(scenario: Scenario, episodes: int) -> list[str]:
     """The scenario and plant settings, as short lines for a table's caption."""
     p = scenario.plant()
-    kind = scenario.scenario
-    terrain = {
-        "step": f"step {scenario.step_height:.3f} m",
-        "drop": f"drop {scenario.step_height:.3f} m",
-        "asymmetric-step": f"asymmetric step {scenario.step_height:.3f} m (left wheels)",
-        "steps": f"steps up to {scenario.step_height:.3f} m",
-        "rough": f"rough ground {scenario.roughness:.3f} m RMS",
-    }.get(kind, kind)
     return [
-        f"scenario: {terrain}, rover {scenario.rover}, approach {scenario.approach:.2f} m, "
-        f"speed {scenario.speed:.2f} m/s, payload {scenario.payload_kg:.1f} kg, imu {scenario.imu_noise}, "
+        f"scenario: {scenario.caption()}, rover {scenario.rover}, approach {scenario.approach:.2f} m, "
+        f"speed {scenario.speed:.2f} m/s, payload {scenario.payload_kg:.1f} kg, imu {scenario.imu_noise} "
+        f"({scenario.estimator}), "
         f"seeds {scenario.seed}..{scenario.seed + episodes - 1}, time limit {scenario.limit():.1f} s",
         f"plant: timestep {p.timestep * 1e3:.2f} ms {p.integrator}, {p.cone} cone, friction {p.friction:g} "
         f"(torsional {p.torsional_friction:g}, rolling {p.rolling_friction:g}), contact solref "
@@ -98,24 +132,30 @@ def settings_lines(scenario: Scenario, episodes: int) -> list[str]:
     ]
 
 
-def format_table(results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None) -> str:
-    """Aligned plain-text comparison table with its settings."""
-    header, rows = table_rows(results, floor_deg)
+def format_table(
+    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+) -> str:
+    """Aligned plain-text comparison table with its failures and settings."""
+    header, rows = table_rows(results, floor_deg, wide=wide)
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(header, widths, strict=True))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(header, widths, strict=True)).rstrip()]
     lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     n = len(results[0].episodes) if results else 0
-    return "\n".join([*lines, "", *settings_lines(scenario, n)])
+    notes = [figures_note(), *failure_lines(results)]
+    return "\n".join([*lines, "", *notes, *settings_lines(scenario, n)])
 
 
-def format_markdown(results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None) -> str:
-    """Markdown comparison table with its settings."""
-    header, rows = table_rows(results, floor_deg)
+def format_markdown(
+    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+) -> str:
+    """Markdown comparison table with its failures and settings."""
+    header, rows = table_rows(results, floor_deg, wide=wide)
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     n = len(results[0].episodes) if results else 0
-    return "\n".join([*lines, "", *(f"- {s}" for s in settings_lines(scenario, n))])
+    notes = [figures_note(), *failure_lines(results), *settings_lines(scenario, n)]
+    return "\n".join([*lines, "", *(f"- {s}" for s in notes)])
 
 
 def _clean(x: Any) -> Any:
@@ -137,8 +177,10 @@ def to_json_document(
         "scenario": scenario.as_dict(),
         "floor_deg": floor_deg,
         "metrics": METRICS,
+        "summary_over": "summary: outcome rates over every episode, every other metric over crossing episodes only",
         "controllers": {
             r.controller: {
+                "outcomes": r.outcomes,
                 "summary": r.summary,
                 "episodes": [{"seed": e.seed, "metrics": e.metrics} for e in r.episodes],
             }
@@ -148,14 +190,19 @@ def to_json_document(
     return dict(_clean(doc))
 
 
-def format_json(results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None) -> str:
-    """:func:`to_json_document` as text."""
+def format_json(
+    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+) -> str:
+    """:func:`to_json_document` as text (``wide`` is accepted for a common signature; JSON has every metric)."""
+    del wide
     return json.dumps(to_json_document(results, scenario, floor_deg), indent=2, allow_nan=False)
 
 
-def format_csv(results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None) -> str:
+def format_csv(
+    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+) -> str:
     """One row per episode: controller, seed, floor and every metric."""
-    del scenario
+    del scenario, wide
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(["controller", "seed", "floor_deg", *METRICS])
@@ -167,34 +214,11 @@ def format_csv(results: Sequence[ControllerResult], scenario: Scenario, floor_de
 
 
 def trace_csv(trace: Mapping[str, Any]) -> str:
-    """A trace as CSV text, columns of :data:`TRACE_COLUMNS`."""
+    """A trace as CSV text: columns of :data:`TRACE_COLUMNS` in the reports' units, named in each header."""
     buf = io.StringIO()
     writer = csv.writer(buf)
-    writer.writerow(TRACE_COLUMNS)
+    writer.writerow([csv_header(c) for c in TRACE_COLUMNS])
+    scaled = [trace[c] * TRACE_UNITS[c][1] for c in TRACE_COLUMNS]
     for i in range(len(trace["t"])):
-        writer.writerow([f"{float(trace[c][i]):.6g}" for c in TRACE_COLUMNS])
+        writer.writerow([f"{float(col[i]):.6g}" for col in scaled])
     return buf.getvalue()
-
-
-def atomic_write(path: Path, data: str | bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data.encode() if isinstance(data, str) else data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result file is as readable as any other
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def check_writable(directory: Path) -> None:
-    """Raise ``OSError`` now, before any simulation, if ``directory`` cannot be written."""
-    directory.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".probe.", dir=directory)
-    os.close(fd)
-    Path(tmp).unlink()

@@ -3,13 +3,16 @@
 Each (rover, controller) pair runs on the 32 cm step, the 32 cm drop, a 20 cm
 step under the left wheels only (a 32 cm one would roll the chassis past 25
 deg before any suspension could help) and rough ground of 3 cm RMS, for the
-same seeds, and the table reports peak pitch, peak roll, successes and bogie
-overturns. The rocker-bogie is passive, so only ``passive`` drives it.
+same seeds, and the table reports peak pitch and peak roll over the episodes
+that crossed, how many crossed, and how the others failed (stalled at a face,
+flipped, a bogie overturned). The rocker-bogie is passive, so only ``passive``
+drives it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -18,13 +21,14 @@ import numpy as np
 
 from suspension.controllers import make
 from suspension.evaluation.parallel import Job, JobResult, run_jobs
-from suspension.evaluation.scenario import Scenario
+from suspension.evaluation.sweep import failure_counts
+from suspension.task.scenario import Scenario
 
 SUITE: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("step", {"scenario": "step", "step_height": 0.32}),
-    ("drop", {"scenario": "drop", "step_height": 0.32}),
-    ("asymmetric-step", {"scenario": "asymmetric-step", "step_height": 0.2}),
-    ("rough", {"scenario": "rough", "roughness": 0.03}),
+    ("step", {"terrain": "step", "step_height": 0.32}),
+    ("drop", {"terrain": "drop", "step_height": 0.32}),
+    ("asymmetric-step", {"terrain": "asymmetric-step", "step_height": 0.2}),
+    ("rough", {"terrain": "rough", "roughness": 0.03}),
 )
 
 
@@ -36,10 +40,14 @@ class SuiteCell:
     controller: str
     scenario: str
     peak_pitch: float
+    """Mean peak pitch over the episodes that crossed, deg (NaN if none did)."""
     peak_roll: float
+    """Mean peak roll over the episodes that crossed, deg (NaN if none did)."""
     successes: int
     overturns: int
     episodes: int
+    failures: str = ""
+    """The failed episodes by outcome (``3 stalled``; ``""`` if every one crossed)."""
 
 
 def pairs(controllers: Sequence[str]) -> list[tuple[str, str]]:
@@ -73,16 +81,18 @@ def run_suite(
         rs = results[i : i + len(js)]
         i += len(js)
         m = [r.metrics for r in rs]
+        ok = [e for e in m if e["success"]]  # failures are counted, never averaged in
         cells.append(
             SuiteCell(
                 rover,
-                ctrl,
+                rs[0].label or ctrl if rs else ctrl,
                 name,
-                float(np.mean([e["peak_pitch_deg"] for e in m])),
-                float(np.mean([e["peak_roll_deg"] for e in m])),
-                sum(bool(e["success"]) for e in m),
+                float(np.mean([e["peak_pitch_deg"] for e in ok])) if ok else math.nan,
+                float(np.mean([e["peak_roll_deg"] for e in ok])) if ok else math.nan,
+                len(ok),
                 sum(bool(e["overturned"]) for e in m),
                 len(m),
+                failure_counts(m),
             )
         )
     return cells
@@ -94,13 +104,17 @@ def markdown(cells: Sequence[SuiteCell]) -> str:
     lines = [
         "Suite terrains: step 0.32 m, drop 0.32 m, asymmetric step 0.20 m (left wheels), rough ground 0.03 m RMS.",
         "",
-        "| rover | controller | " + " | ".join(f"{n}: pitch / roll deg, ok, overturns" for n in names) + " |",
+        "Peak pitch / peak roll (deg) over the episodes that crossed; crossed/episodes; failures by outcome.",
+        "",
+        "| rover | controller | " + " | ".join(f"{n}: pitch / roll deg, crossed" for n in names) + " |",
         "|---|---|" + "---|" * len(names),
     ]
     for rover, ctrl in dict.fromkeys((c.rover, c.controller) for c in cells):
         row = []
         for n in names:
             c = next(x for x in cells if (x.rover, x.controller, x.scenario) == (rover, ctrl, n))
-            row.append(f"{c.peak_pitch:.1f} / {c.peak_roll:.1f}, {c.successes}/{c.episodes}, {c.overturns}")
+            figures = f"{c.peak_pitch:.1f} / {c.peak_roll:.1f}" if c.successes else "-"
+            fails = f" ({c.failures})" if c.failures else ""
+            row.append(f"{figures}, {c.successes}/{c.episodes}{fails}")
         lines.append(f"| {rover} | {ctrl} | " + " | ".join(row) + " |")
     return "\n".join(lines)

@@ -4,7 +4,9 @@
 ``PARAM=a,b,c`` lists values (the only form for ``imu_noise``). Each cell (value,
 controller) reports the mean of the metric over its seeds with a 95% interval
 for the mean (Student's t: mean +/- t(0.975, n-1) s / sqrt(n)) and the number of
-successful episodes.
+successful episodes. As everywhere, the metric is taken over the episodes that
+crossed only; a cell where none crossed has no value (shown as ``-``, with its
+failures counted and named).
 """
 
 from __future__ import annotations
@@ -17,8 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from suspension.evaluation.harness import count_outcomes
 from suspension.evaluation.parallel import Job, JobResult, run_jobs
-from suspension.evaluation.scenario import Scenario
+from suspension.task.scenario import Scenario
 
 SWEEPABLE = ("step_height", "speed", "friction", "payload_kg", "imu_noise", "spring_rate", "roughness")
 MAX_CELLS = 10_000
@@ -91,6 +94,8 @@ class Cell:
     high: float
     successes: int
     episodes: int
+    failures: str = ""
+    """The failed episodes, counted by outcome (``2 stalled, 1 flipped``; ``""`` if none)."""
 
 
 def interval95(x: Sequence[float]) -> tuple[float, float, float]:
@@ -132,17 +137,27 @@ def run_sweep(
     for value, scen in zip(sweep.values, scenarios, strict=True):
         for c in controllers:
             rs = [r for r in results if r.job.controller == c and r.job.scenario == scen]
-            vals = [float(r.metrics[metric]) for r in rs if math.isfinite(float(r.metrics[metric]))]
+            # Failed episodes are counted, never averaged in.
+            ok = [r for r in rs if r.metrics["success"]]
+            vals = [float(r.metrics[metric]) for r in ok if math.isfinite(float(r.metrics[metric]))]
             m, lo, hi = interval95(vals)
-            cells.append(Cell(value, c, m, lo, hi, sum(bool(r.metrics["success"]) for r in rs), len(rs)))
+            name = rs[0].label if rs and rs[0].label else c
+            cells.append(Cell(value, name, m, lo, hi, len(ok), len(rs), failure_counts([r.metrics for r in rs])))
     return cells
+
+
+def failure_counts(episodes: Sequence[dict[str, Any]]) -> str:
+    """``"2 stalled, 1 flipped"``: the failed episodes by outcome (``""`` if every one crossed)."""
+    counts = count_outcomes(episodes)
+    return ", ".join(f"{n} {k}" for k, n in counts.items() if n and k != "crossed")
 
 
 def markdown(cells: Sequence[Cell], sweep: Sweep, metric: str) -> str:
     """A table: a row per swept value, a column per controller."""
     ctrls = list(dict.fromkeys(c.controller for c in cells))
     lines = [
-        f"{metric}: mean [95% interval] (successes/episodes) against {sweep.param}",
+        f"{metric}: mean [95% interval] over the episodes that crossed (crossed/episodes; failures named) "
+        f"against {sweep.param}",
         "",
         f"| {sweep.param} | " + " | ".join(ctrls) + " |",
         "|---|" + "---|" * len(ctrls),
@@ -151,7 +166,13 @@ def markdown(cells: Sequence[Cell], sweep: Sweep, metric: str) -> str:
         row = []
         for c in ctrls:
             cell = next(x for x in cells if x.value == v and x.controller == c)
-            row.append(f"{cell.mean:.2f} [{cell.low:.2f}, {cell.high:.2f}] ({cell.successes}/{cell.episodes})")
+            fails = f"; {cell.failures}" if cell.failures else ""
+            if cell.successes == 0:
+                row.append(f"- ({cell.successes}/{cell.episodes}{fails})")
+            else:
+                row.append(
+                    f"{cell.mean:.2f} [{cell.low:.2f}, {cell.high:.2f}] ({cell.successes}/{cell.episodes}{fails})"
+                )
         lines.append(f"| {v} | " + " | ".join(row) + " |")
     return "\n".join(lines)
 

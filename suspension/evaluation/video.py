@@ -21,9 +21,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.evaluation.harness import ControllerResult, make_loop
-from suspension.evaluation.report import atomic_write
-from suspension.evaluation.scenario import Scenario
+from suspension.evaluation.harness import ControllerResult
+from suspension.outputs import write_files
+from suspension.task.loop import build_loop
+from suspension.task.scenario import Scenario
 
 WIDTH, HEIGHT, STRIP = 480, 270, 90
 FPS = 25
@@ -56,8 +57,8 @@ def _frames(
 ) -> list[NDArray[np.uint8]]:
     ep = result.episodes[0]
     assert ep.qpos is not None
-    actuation = "passive" if result.controller == "passive" else "servo"
-    loop = make_loop(scenario, actuation, ep.seed)
+    actuation = result.actuation
+    loop = build_loop(scenario, actuation, ep.seed)
     model, data = loop.sim.model, loop.sim.data
     pitch = np.degrees(ep.trace["pitch_true"])
     out = []
@@ -81,7 +82,7 @@ def render_video(path: Path, results: Sequence[ControllerResult], scenario: Scen
         raise ValueError(f"video path {path}: the file must end in .gif, .mp4 or .png")
     n = max(len(r.episodes[0].trace["t"]) for r in results)
     t_end = max(float(r.episodes[0].trace["t"][-1]) for r in results)
-    model = make_loop(scenario, "passive").sim.model
+    model = build_loop(scenario, "passive").sim.model
     renderer = mujoco.Renderer(model, HEIGHT, WIDTH)
     try:
         if suffix == ".png":
@@ -100,7 +101,7 @@ def render_video(path: Path, results: Sequence[ControllerResult], scenario: Scen
         data = iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=1000 / FPS, loop=0)
     else:
         data = iio.imwrite("<bytes>", np.stack(frames), extension=".mp4", fps=FPS, codec="libx264")
-    atomic_write(path, data)
+    write_files(path.parent, {path.name: data})
 
 
 def frame_count(duration_s: float) -> int:

@@ -31,8 +31,10 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-Array = NDArray[np.float64]
+from suspension.types import Array
 
+LINK_LIMIT = math.radians(37.0)
+"""Control-link range about the rest pose, rad (the paper's +/-37 deg; the one definition)."""
 DEFAULT_MIN_KNEE = 0.06
 """Smallest distance (m) of the middle axle from the line BD that counts as reachable."""
 
@@ -202,7 +204,7 @@ class FiveBar:
         R = D + rot_y(phi_r, self._R0 - self._D0)
         return Pose(B=B, C=C, D=D, F=F, R=R, front_bogie=phi_f, rear_bogie=phi_r, knee=h)
 
-    def reachable(self, theta_f: ArrayLike, theta_r: ArrayLike, limit: float = np.radians(37.0)) -> NDArray[np.bool_]:
+    def reachable(self, theta_f: ArrayLike, theta_r: ArrayLike, limit: float = LINK_LIMIT) -> NDArray[np.bool_]:
         """Whether link angles are inside the joint limits and the chain's reachable set."""
         tf, tr = np.broadcast_arrays(np.asarray(theta_f, float), np.asarray(theta_r, float))
         pose = self.pose(tf, tr)
@@ -210,7 +212,7 @@ class FiveBar:
         inside = (np.abs(tf) <= limit + 1e-12) & (np.abs(tr) <= limit + 1e-12)
         return np.asarray(inside & (bd >= self.bd_min) & (bd <= self.bd_max))
 
-    def clip(self, theta_f: float, theta_r: float, limit: float = np.radians(37.0)) -> tuple[float, float]:
+    def clip(self, theta_f: float, theta_r: float, limit: float = LINK_LIMIT) -> tuple[float, float]:
         """Clip a command into the reachable set.
 
         The command is first clipped to the joint limits, then, if still
@@ -230,3 +232,27 @@ class FiveBar:
             else:
                 hi = mid
         return lo * tf, lo * tr
+
+
+@functools.cache
+def shipped_fivebar() -> FiveBar:
+    """One side's five-bar of the shipped rover (``assets/rover.xml``, left side; the right mirrors it).
+
+    Parsed once per process and shared by everyone who needs the geometry (the
+    controllers' models, the floor), so there is one reading of the MJCF.
+    """
+    from suspension.sim.scene import asset_path  # the scene module does not import this one
+
+    model = mujoco.MjModel.from_xml_path(str(asset_path("rover.xml")))
+    return FiveBar(FiveBarGeometry.from_model(model, "left"))
+
+
+@functools.cache
+def shipped_track_half() -> float:
+    """Lateral offset of the shipped rover's wheel centres from the chassis centre line, m."""
+    from suspension.sim.scene import asset_path
+
+    model = mujoco.MjModel.from_xml_path(str(asset_path("rover.xml")))
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    return float(data.body("wheel_front_left").xpos[1] - data.body("chassis").xpos[1])

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from suspension.settings import check_range
-from suspension.sim.kinematics import FiveBar, FiveBarGeometry
+from suspension.sim.kinematics import LINK_LIMIT, FiveBar, FiveBarGeometry
 from suspension.sim.physics import PhysicsSettings
 from suspension.sim.scene import (
     DRIVES,
@@ -44,15 +44,12 @@ from suspension.sim.scene import (
     SERVOS,
     WHEEL_RADIUS,
     WHEELS,
-    Terrain,
     build_model,
     front_axle_x,
 )
-from suspension.sim.terrain import Face, StepTerrain
+from suspension.sim.terrain import Face, StepTerrain, Terrain
+from suspension.types import Array
 
-Array = NDArray[np.float64]
-LINK_LIMIT = math.radians(37.0)
-"""Control-link range about the rest pose, rad."""
 OVERTURN_ANGLE = math.radians(90.0)
 """Bogie rotation relative to its parent link that counts as an overturn."""
 SPEED_RANGE = (0.05, 2.0)

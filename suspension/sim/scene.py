@@ -10,13 +10,12 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Protocol
 
 import mujoco
 
 from suspension.settings import check_choice, check_range
 from suspension.sim.physics import PhysicsSettings
-from suspension.sim.terrain import Face
+from suspension.sim.terrain import Terrain
 
 ROVERS = ("fivebar", "rocker-bogie")
 """``fivebar``: the paper's closed-chain suspension. ``rocker-bogie``: the passive comparison."""
@@ -39,29 +38,6 @@ WHEELS = (
 DRIVES = tuple(w.replace("wheel_", "drive_") for w in WHEELS)
 WHEEL_RADIUS = 0.15
 PAYLOAD_RANGE = (0.0, 30.0)
-
-
-class Terrain(Protocol):
-    """What the scene builder and the sim need from a terrain."""
-
-    name: str
-
-    @property
-    def start_height(self) -> float:
-        """Ground height under the rover at the start, m."""
-        ...
-
-    def finish_x(self, front_axle_x: float) -> float:
-        """World x every wheel must pass for the traversal to count as crossed."""
-        ...
-
-    def faces(self, front_axle_x: float) -> tuple[Face, ...]:
-        """The obstacle faces, given the front axle's rest x in the world."""
-        ...
-
-    def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
-        """Add the terrain's geoms to ``spec``."""
-        ...
 
 
 def asset_path(name: str) -> Path:

@@ -19,6 +19,7 @@ own seed, so a terrain is a value: equal fields, equal ground.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -43,6 +44,29 @@ class Face:
 
     height: float
     """Height change across the face, m (positive: a step up, negative: a drop)."""
+
+
+class Terrain(Protocol):
+    """What the scene builder and the sim need from a terrain."""
+
+    name: str
+
+    @property
+    def start_height(self) -> float:
+        """Ground height under the rover at the start, m."""
+        ...
+
+    def finish_x(self, front_axle_x: float) -> float:
+        """World x every wheel must pass for the traversal to count as crossed."""
+        ...
+
+    def faces(self, front_axle_x: float) -> tuple[Face, ...]:
+        """The obstacle faces, given the front axle's rest x in the world."""
+        ...
+
+    def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
+        """Add the terrain's geoms to ``spec``."""
+        ...
 
 
 def _box(spec: mujoco.MjSpec, name: str, x0: float, x1: float, y0: float, y1: float, top: float) -> None:
@@ -313,4 +337,3 @@ class RoughTerrain(_FlatStart):
         )
 
 
-Terrain = StepTerrain | AsymmetricStepTerrain | DropTerrain | StepsTerrain | RoughTerrain

@@ -140,7 +140,7 @@ def evaluate_model(
     """
     from suspension.controllers.sac import SacController
     from suspension.evaluation.harness import run_episode
-    from suspension.evaluation.scenario import Scenario
+    from suspension.task.scenario import Scenario
 
     ctrl = SacController(model=model, observation=cfg.env.observation, act_distance=cfg.env.act_distance)
     rows = []

@@ -2,7 +2,6 @@
 #   python -m suspension.controllers.tuning mpc --budget 40 --seed 2 --heights 0.26 0.29 0.31 --train-seeds 1000 --start suspension/controllers/configs/mpc_schedule_start.yaml
 # training cost 20.277, peak pitch 12.17, 13.32, 14.14 deg, failures 0
 horizon: 50
-dt: 0.02
 q_pitch: 1.30331
 q_roll: 100.0
 q_contact: 2794.42257

@@ -2,7 +2,6 @@
 #   python -m suspension.controllers.tuning mpc --budget 40 --seed 0, from configs/mpc_start.yaml)
 # with the PID's pose schedule as the effort reference and a hand-set r_effort of 1.
 horizon: 50
-dt: 0.02
 q_pitch: 20.30753
 q_roll: 100.0
 q_contact: 1167.31727

@@ -1,6 +1,5 @@
 # Hand-set starting point of the MPC tuning (python -m suspension.controllers.tuning mpc --start this file).
 horizon: 50
-dt: 0.02
 q_pitch: 100.0
 q_roll: 100.0
 q_contact: 300.0

@@ -1,20 +1,29 @@
 """The closed loop's sensing half: simulator -> noisy IMU -> estimator -> observation.
 
-:class:`ClosedLoop` is shared by the evaluation harness and the gymnasium
-environment, so both hand controllers exactly the same observation. It keeps
-ground truth for scoring (:meth:`truth`) apart from what controllers see
-(:meth:`observation`).
+:func:`build_loop` is the one place a closed loop is built for a scenario,
+an actuation and an episode seed: the evaluation harness, the parallel
+runner, the video renderer, the viewer and the gymnasium environment all call
+it, so all of them hand controllers exactly the same observation. A
+:class:`ClosedLoop` keeps ground truth for scoring (:meth:`ClosedLoop.truth`)
+apart from what controllers see (:meth:`ClosedLoop.observation`), and hands
+controllers the control period in every observation (``Observation.dt``).
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from suspension.controllers.base import NO_OBSTACLE_DISTANCE, Array, Observation
 from suspension.estimation.base import Estimate, Estimator, ImuSample, euler_rates
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, make_estimator
 from suspension.estimation.imu import ImuNoise
 from suspension.sim.rover import RoverSim
+from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
+from suspension.types import Array
+
+if TYPE_CHECKING:
+    from suspension.task.scenario import Scenario
 
 
 class ClosedLoop:
@@ -39,6 +48,7 @@ class ClosedLoop:
         self.noise = ImuNoise(imu_noise, hz)
         self.estimator: Estimator = make_estimator(estimator, imu_hz=hz, preset=imu_noise, truth=self.truth)
         self._dt_imu = 1.0 / hz
+        self.control_dt = sim.physics.control_dt
         self.speed = 0.7
         self.estimate = self.truth()
         self.last_imu = np.zeros((sim.physics.imu_per_control, 6))
@@ -97,4 +107,23 @@ class ClosedLoop:
             link_angles=self.sim.link_angles(),
             link_rates=self.sim.link_rates(),
             speed=self.speed,
+            dt=self.control_dt,
         )
+
+
+def build_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> ClosedLoop:
+    """The closed loop (sim + IMU + estimator) for a scenario, an actuation and an episode seed.
+
+    Args:
+        scenario: The scenario (terrain, plant, payload, rover, IMU preset, estimator).
+        actuation: ``servo`` or ``passive``.
+        seed: The episode seed (seeded terrains draw from it); default the scenario's.
+    """
+    sim = RoverSim(
+        scenario.build_terrain(seed),
+        scenario.plant(),
+        actuation=actuation,
+        payload_kg=scenario.payload_kg,
+        rover=scenario.rover,
+    )
+    return ClosedLoop(sim, imu_noise=scenario.imu_noise, estimator=scenario.estimator)

@@ -1,6 +1,6 @@
 """Rerunnable tuning of the PID's gains and pose schedule on simulated traversals.
 
-Procedure (``python -m suspension.controllers.tuning pid``):
+Procedure (``python -m suspension.training.tuning pid``):
 
 1. Training scenarios only: step heights drawn from the 25-32 cm training
    range but never the evaluation heights (default 0.26, 0.29, 0.31 m) and
@@ -19,7 +19,7 @@ schedule on the distance, and the feedforward pose knots. The roll loop is not
 excited on a step across the path (roll stays near zero), so it cannot be tuned
 here; it keeps the YAML's hand-set gains.
 
-The MPC (``python -m suspension.controllers.tuning mpc``) is tuned by the same
+The MPC (``python -m suspension.training.tuning mpc``) is tuned by the same
 search on the same training episodes, over the settings that shape its plan
 (:data:`MPC_TUNED`: the planned-lift ramp, the contact and rate weights, the
 rate limit and the fade of the model-mismatch feedback, and with ``reference:
@@ -27,8 +27,8 @@ schedule`` the effort weight that pulls towards the schedule); the horizon, the
 solver and its caps are not tuned. Weights are searched in log space. The
 shipped MPC came from two stages::
 
-    python -m suspension.controllers.tuning mpc --budget 40 --seed 0 --out stage1.yaml
-    python -m suspension.controllers.tuning mpc --budget 40 --seed 2 \
+    python -m suspension.training.tuning mpc --budget 40 --seed 0 --out stage1.yaml
+    python -m suspension.training.tuning mpc --budget 40 --seed 2 \
         --start suspension/controllers/configs/mpc_schedule_start.yaml
 
 (the second stage's start is the first stage's result with ``reference:
@@ -49,9 +49,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from suspension.controllers.base import Array
 from suspension.controllers.pid import CONFIG_DIR, DEFAULT_CONFIG, PIDController, PIDSettings
 from suspension.settings import to_dict
+from suspension.types import Array
 
 TRAIN_HEIGHTS = (0.26, 0.29, 0.31)
 """Default training step heights, m (inside 25-32 cm, not the evaluation heights)."""
@@ -131,9 +131,9 @@ def _decode_mpc(x: Array, base: Any) -> Any:
     return dataclasses.replace(base, **vals)
 
 
-def _build(settings: Any, dt: float) -> Any:
+def _build(settings: Any) -> Any:
     if isinstance(settings, PIDSettings):
-        return PIDController(settings=settings, dt=dt)
+        return PIDController(settings=settings)
     from suspension.controllers.mpc import MPCController
 
     return MPCController(settings=settings)
@@ -147,15 +147,15 @@ def training_cost(
     Returns:
         (cost, peak pitch of every episode in deg, number of failures).
     """
-    from suspension.evaluation.harness import make_loop, run_episode
-    from suspension.evaluation.scenario import Scenario
+    from suspension.evaluation.harness import run_episode
+    from suspension.task import Scenario, build_loop
 
     peaks: list[float] = []
     fails = 0
     for h in heights:
         scenario = Scenario(step_height=h)
-        ctrl = _build(settings, scenario.physics.control_dt)
-        loop = make_loop(scenario, ctrl.actuation)
+        ctrl = _build(settings)
+        loop = build_loop(scenario, ctrl.actuation)
         for seed in seeds:
             try:
                 ep = run_episode(ctrl, scenario, seed, loop)
@@ -216,8 +216,8 @@ def write_settings(settings: Any, path: Path, header: str) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry: ``python -m suspension.controllers.tuning pid [--budget N]``."""
-    p = argparse.ArgumentParser(prog="python -m suspension.controllers.tuning", description=__doc__.splitlines()[0])
+    """Command-line entry: ``python -m suspension.training.tuning pid [--budget N]``."""
+    p = argparse.ArgumentParser(prog="python -m suspension.training.tuning", description=__doc__.splitlines()[0])
     p.add_argument("controller", choices=["pid", "mpc"], help="what to tune")
     p.add_argument("--budget", type=int, default=400, help="candidate evaluations (default 400)")
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
@@ -236,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             p.error(f"--train-seeds value {s} is out of range: training seeds are 1000 or more (0..N evaluate)")
     from suspension.controllers.mpc import DEFAULT_CONFIG as MPC_CONFIG
     from suspension.controllers.mpc import MPCSettings
-    from suspension.evaluation.report import check_writable
+    from suspension.outputs import OutputError, check_writable
     from suspension.settings import SettingsError
 
     cls: Any = PIDSettings if args.controller == "pid" else MPCSettings
@@ -244,14 +244,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = args.out or (DEFAULT_CONFIG if args.controller == "pid" else MPC_CONFIG)
     try:
         base = cls.load(start)
-        check_writable(out.parent)  # fail now, not after the search
-    except (OSError, SettingsError) as exc:
+        check_writable(out, directory=False)  # fail now, not after the search
+    except (OSError, SettingsError, OutputError) as exc:
         p.error(f"{exc}")
     best, _ = tune(base, budget=args.budget, seed=args.seed, heights=args.heights, seeds=args.train_seeds)
     final, peaks, fails = training_cost(best, args.heights, args.train_seeds)
     header = (
         f"{args.controller.upper()} settings, written by\n"
-        f"  python -m suspension.controllers.tuning {args.controller} --budget {args.budget} --seed {args.seed} "
+        f"  python -m suspension.training.tuning {args.controller} --budget {args.budget} --seed {args.seed} "
         f"--heights {' '.join(str(h) for h in args.heights)} --train-seeds {' '.join(map(str, args.train_seeds))}\n"
         f"training cost {final:.3f}, peak pitch {', '.join(f'{v:.2f}' for v in peaks)} deg, failures {fails}"
     )

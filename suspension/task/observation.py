@@ -1,0 +1,107 @@
+"""What a controller sees, and the policy encoders built on it.
+
+An :class:`Observation` is assembled by the closed loop (:mod:`suspension.task.loop`)
+once per control period from the attitude estimator, the terrain perception
+and the rover's own encoders; it never contains ground truth. The encoders turn
+it into the vectors a learned policy takes (:func:`observation_vector`) and a
+policy's normalised action back into link targets (:func:`action_to_targets`),
+one definition shared by the gymnasium env and the SAC adapter.
+
+The paper's observation is ``[pitch deg, roll deg, distance m, height cm]``,
+each clipped to +/-50; ``full`` appends the four link angles (deg) and rates
+(rad/s), clipped alike. Actions are four values in [-1, 1] times the 37 deg link
+range, in the paper's order ``[rear_left, rear_right, front_left, front_right]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from suspension.sim.kinematics import LINK_LIMIT
+from suspension.types import Array
+
+OBS_BOUND = 50.0
+"""The paper's bound on each observation value."""
+NO_OBSTACLE_DISTANCE = 50.0
+"""Distance reported when no face lies ahead, m (the paper's bound)."""
+OBSERVATIONS = ("paper", "full")
+"""Policy observation modes: the paper's four values, or those plus link angles and rates."""
+_SIZES = {"paper": 4, "full": 12}
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a controller knows at one control step.
+
+    ``pitch``/``roll`` and their rates come from the attitude estimator (the
+    noisy IMU through a filter). ``distance`` and ``obstacle_height`` come from
+    the terrain perception (``ideal``: the map, as in the paper); the link
+    angles and rates from the joint encoders; ``dt`` is the control period the
+    loop runs at, handed over so that no controller writes its own.
+    """
+
+    t: float
+    """Time since the episode started, s."""
+    pitch: float
+    """Estimated chassis pitch, rad, nose-up positive."""
+    roll: float
+    """Estimated chassis roll, rad, left-side-up positive."""
+    pitch_rate: float
+    """Estimated pitch rate, rad/s, nose-up positive."""
+    roll_rate: float
+    """Estimated roll rate, rad/s."""
+    distance: float
+    """Horizontal distance from the chassis centre to the next face, m (50 if none)."""
+    obstacle_height: float
+    """Height of the next face, m (0 if none)."""
+    link_angles: Array = field(default_factory=lambda: np.zeros(4))
+    """Measured control-link angles, rad, paper order."""
+    link_rates: Array = field(default_factory=lambda: np.zeros(4))
+    """Measured control-link rates, rad/s, paper order."""
+    speed: float = 0.7
+    """Commanded forward speed, m/s."""
+    dt: float = 0.02
+    """Control period, s: the time until the next observation (set by the closed loop)."""
+
+    def paper_vector(self) -> NDArray[np.float32]:
+        """The paper's observation ``[pitch deg, roll deg, distance m, height cm]``, clipped to +/-50."""
+        v = np.array(
+            [math.degrees(self.pitch), math.degrees(self.roll), self.distance, 100.0 * self.obstacle_height],
+            dtype=np.float32,
+        )
+        return np.clip(v, -OBS_BOUND, OBS_BOUND)
+
+
+def observation_size(mode: str) -> int:
+    """Length of the policy's observation vector for ``mode`` (``paper`` or ``full``)."""
+    try:
+        return _SIZES[mode]
+    except KeyError:
+        from suspension.settings import SettingsError
+
+        raise SettingsError(f"observation={mode!r} is not valid: choose one of {', '.join(OBSERVATIONS)}") from None
+
+
+def observation_mode(size: int) -> str | None:
+    """The observation mode whose vector has ``size`` values, or ``None``."""
+    return next((m for m, n in _SIZES.items() if n == size), None)
+
+
+def observation_vector(obs: Observation, mode: str = "paper") -> NDArray[np.float32]:
+    """The policy's input for one :class:`Observation` (shared by the env and the SAC adapter)."""
+    paper = obs.paper_vector()
+    if mode == "paper":
+        return paper
+    extra = np.concatenate([np.degrees(obs.link_angles), obs.link_rates]).astype(np.float32)
+    return np.concatenate([paper, np.clip(extra, -OBS_BOUND, OBS_BOUND)]).astype(np.float32)
+
+
+def action_to_targets(action: NDArray[Any]) -> Array:
+    """Link-angle targets (rad, paper order) for a normalised action in [-1, 1]."""
+    a = np.clip(np.asarray(action, dtype=np.float64).reshape(4), -1.0, 1.0)
+    return a * LINK_LIMIT
