@@ -52,6 +52,10 @@
       <freejoint name="root"/>
       <geom name="chassis" class="chassis" size="0.368 0.26 0.085" mass="19.97"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
+      <!-- Forward terrain sensor (lidar or stereo head) on a short bracket above the chassis's
+           front edge, on the centre line (between the wheels): suspension.task.perception
+           casts its scan from here. A site changes no physics. -->
+      <site name="terrain_sensor" pos="0.36 0 0.11" size="0.015"/>
 
       <body name="rocker_left" pos="0.12 0.29 0">
         <joint name="rocker_left" class="rocker"/>

@@ -1,0 +1,678 @@
+"""Terrain perception: the distance to the next face and its height, from a simulated scan and odometry.
+
+The paper's observation includes the horizontal distance from the chassis
+centre to the next obstacle face and the face's height. The ``ideal`` preset
+returns them exactly, as the simulator knows them (a perfect map and perfect
+localisation: the paper's assumption). The other presets estimate them the way
+a rover would:
+
+**Scan.** A fan of ``rays`` rays in the chassis's pitch plane, from the
+``terrain_sensor`` site (on the centre line above the chassis's front edge,
+0.53 m above flat ground at rest, between the wheels), at elevations from
+``elevation_top_deg`` to ``elevation_bottom_deg`` below the chassis's x axis,
+is cast with :func:`mujoco.mj_multiRay` against geom group 0 (the terrain's;
+the rover's wheels are in groups 1 and 3), excluding the chassis body; a hit on
+any other rover body counts as no return. A horizontal scan would pass over a
+riser top only a few cm below it, so the fan looks down-forward. The fan is
+cast with the *true* pose (plus the sensor's mount error ``mu``), once every
+``1 / rate_hz`` s. Each range is corrupted:
+
+    r_meas = r (1 + k) + b + sigma(r) n,   sigma(r) = s0 + s1 r + s2 r^2,   n ~ N(0, 1)
+
+with ``k ~ N(0, range_scale_sigma)`` and ``b ~ U(-range_bias, range_bias)`` drawn
+once per episode, a return dropped with probability ``dropout`` and outside
+``[range_min, range_max]``.
+
+**Points.** Each return is placed in the chassis frame along its *nominal*
+direction and rotated into a level frame by the *estimated* pitch ``p`` and
+roll ``phi`` (yaw is ignored: the scan is taken along the heading):
+
+    q = R_y(-p) R_x(phi) (s + r_meas u(theta)),   u(theta) = (cos theta, 0, sin theta)
+
+so ``q_x`` is the horizontal distance ahead of the chassis centre and ``q_z``
+the height relative to it. An attitude error ``delta`` (or a mount error)
+tilts the profile: a point at horizontal distance ``x`` moves up by about
+``x tan(delta)``.
+
+**Step estimator** (:func:`find_faces`). Along the fan (near to far), the
+profile ``q_z`` is split by binary segmentation: the split minimising the two
+sides' squared deviation from their means is a face candidate when the two
+sides' medians differ by at least ``min_face_height``. With ground level ``g``
+and top level ``t`` (those medians at first) and ``h = t - g``, the face's x
+is the median x of the riser's own returns: the run of points, contiguous
+along the fan around the split, between ``g + h/4`` and ``t - h/4`` (with
+none, midway between the two points either side of the split; for a drop,
+whose riser is hidden from above, the last point before the split on the
+upper level). Then ``g`` and ``t`` are re-taken as the
+medians of the points more than a margin ``3 sigma(r) + 2 cm`` before and
+after the face and within ``LEVEL_WINDOW`` of it (at least the
+``MIN_LEVEL_POINTS`` nearest ones, where the fan is sparse far away), and the
+face is re-located; three passes. A riser spanning more than
+``MAX_RISER_WIDTH`` in x beyond its margins is a slope, not a face. The
+segmentation then recurses into each side without the riser's points (at most
+``MAX_FACES_PER_SCAN`` levels deep). Because the two levels are medians of
+point sets separated horizontally by ``Delta x = top_x - ground_x``, an
+attitude error ``delta`` gives a height error of ``tan(delta) Delta x``; on
+this rover's fan ``Delta x`` is 0.4-1.6 times the distance to the face (the
+far level's points get sparser with range), so a 1 deg pitch error reads the
+32 cm step 1-4 cm too high between 1 and 3.6 m. It also moves the face by a
+few mm (the points lie below the chassis centre).
+
+**Odometry and the map.** Wheel odometry integrates the six wheel hinges'
+angle increments times the wheel radius (0.15 m), mean over the wheels, with a
+per-episode scale error ``N(0, odometry_scale_sigma)`` and white noise of
+``odometry_noise`` times each step's increment. A scan taken at odometry
+``s_k`` that finds a face at ``x_f`` ahead places it at ``s_k + x_f`` in the
+odometry frame; its result is applied ``latency_s`` after the scan
+(time-stamped, so latency delays the update and the odometry carries it to the
+present). Faces are kept in a small map in the odometry frame; a detection
+within ``GATE`` (plus 3 sigma) of a mapped face is fused into it by
+inverse-variance weighting (position and height; the position's variance
+grows by ``ODOMETRY_DRIFT**2`` per metre driven, a measurement's is
+``sigma(r)^2``), otherwise it is a new face; a mapped face that ``MAX_MISSES`` scans in a row
+should have seen (within ``MISS_RANGE``, beyond their nearest return) and did
+not is forgotten. Between scans, and when every
+return drops out, the distance is propagated by odometry alone:
+``d = s_face - s``. So wheel slip makes it drift. On the 32 cm step the
+passive rover stalls as each wheel pair meets the face while its wheels spin
+(wheel odometry over-reads by about 0.3 m per stall): the lidar's steep beams
+keep the face in view until the front wheels have climbed (distance about
+0.55 m), so the middle wheels' arrival is still read to a cm, but by the rear
+wheels' the estimate has been carried through the middle wheels' stall and is
+off by tens of cm. A face is retired, as the simulator retires it, once the
+estimated distance falls below the rearmost wheel's offset (forward
+kinematics from the encoders, rotated by the estimated attitude) minus a wheel
+radius; the next face is the nearest one not retired; with none the output is
+(50.0, 0.0). Unlike the simulator's list of faces, the scan also sees real
+edges the terrain does not list as faces (the far end of the step's 12 m top).
+
+Where the preset figures come from (the collected figures are in the project's
+shared reference ``sensors.md``):
+
+``ideal``
+    ``sim.next_face()`` exactly, with the same float operations as
+    ``ClosedLoop.observation`` (the paper's protocol; its numbers do not move).
+
+``lidar`` (a 3D spinning lidar, Ouster OS0/OS1 class, one vertical fan of it)
+    Ranging: Ouster's REV7 sensor configuration quotes +/-2.5 cm accuracy;
+    Hokuyo's UTM-30LX quotes sigma < 10 mm with +/-30 mm accuracy, and the
+    URG-04LX +/-3 % at 1-4 m (Kneip et al., ICRA 2009). We take the
+    statistical part as ``sigma = 1.0 cm + 0.3 % r`` and the systematic part as a
+    per-episode offset ``U(-2, 2) cm`` (within Ouster's +/-2.5 cm). Blind
+    zone 0.3 m (OS1; the OS0's is 0.5 m). Angular layout: 56 beams at 1.44 deg
+    (an OS0-64: 64 beams over 90 deg, mounted pitched down 35 deg so its 56
+    beams below the horizon span -1 to -80 deg: steep enough to keep the
+    riser and the ground at its foot in view until the front wheels meet it,
+    with the chassis pitched up by the climb). 10 Hz (Ouster and Velodyne run 10-20 Hz;
+    the Livox Mid-360 10 Hz), latency 0.1 s (one rotation plus processing; the
+    SICK TiM's documented delay is about 67 ms). Dropout 1 % (suggested in
+    sensors.md; more at grazing incidence is not modelled). The fan of a
+    spinning unit fires all its beams at once, so the sweep's 7 cm motion
+    smear at 0.7 m/s does not apply within the fan.
+
+``stereo`` (a RealSense D435-class depth camera, one image column)
+    Depth error ``dz = z^2 dd / (f b)``: with the D435's 50 mm baseline, its
+    focal length of about 450 px at 848 x 480 (assumed) and a disparity error
+    of 0.15 px (between librealsense issue 3904's 0.08 px and the 0.32 px
+    measured on flight cameras, NASA Tech Brief NPO-42487), ``sigma = 0.0067 r^2``
+    (27 mm at 2 m, 60 mm at 3 m; Intel's datasheet gives < 2 % at 2 m). We apply
+    it to the range rather than the depth along the optical axis (within
+    ``1 / cos`` of 29 deg, the column's half field of view). Depth scale error
+    ``N(0, 1 %)`` per episode. Minimum range 0.2 m (D435 0.17-0.28 m), maximum
+    6 m. 48 rows over the column's 58 deg vertical field of view, pitched
+    down so it spans -1 to -59 deg. 15 Hz, latency 0.08 s (RealSense depth 60-70
+    ms, end to end 85-133 ms: librealsense 1242, 4955; ZED about 80 ms:
+    zed-sdk 425). Dropout 5 % (stereo loses texture-poor patches; more on
+    textureless faces is not modelled).
+
+Both non-ideal presets: wheel odometry scale error 1 % and noise 2 % (wheel
+plus IMU odometry reaches about 3 % over 650 m, Kilic et al. 2021; flat-ground
+slip of a few % is left to the physics, which produces it), sensor mount
+pitch error ``N(0, 0.1 deg)`` per episode (the residual after calibration; an
+uncalibrated mount adds 0.5-2 deg: marked (mem) in sensors.md, so a plausible
+figure, not an authoritative one), smallest reported face 8 cm.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from suspension.controllers.base import NO_OBSTACLE_DISTANCE
+from suspension.settings import SettingsError, check_choice, check_range
+from suspension.sim.rover import RoverSim
+from suspension.sim.scene import WHEEL_RADIUS, WHEELS
+
+Array = NDArray[np.float64]
+Mask = NDArray[np.bool_]
+
+SENSOR_SITE = "terrain_sensor"
+"""Name of the chassis site the scan is cast from."""
+MAX_FACES_PER_SCAN = 3
+"""Most faces one scan may report (binary-segmentation splits)."""
+LEVEL_WINDOW = 0.6
+"""Ground and top points are taken within this horizontal distance of the face, m."""
+MIN_LEVEL_POINTS = 3
+"""Fewest points taken for a level: where the fan is sparse (far away) the nearest ones beyond the window."""
+MAX_RISER_WIDTH = 0.2
+"""A riser spanning more than this in x (beyond its noise margin) is a slope, not a face, m."""
+ODOMETRY_DRIFT = 0.15
+"""Growth of a mapped face's position uncertainty per sqrt(metre) driven, m (the fusion's process noise).
+
+A slip allowance: large enough that a new scan outweighs a map that odometry has carried through a stall."""
+GATE = 0.3
+"""A detection within this distance (plus 3 sigma) of a mapped face updates it, m."""
+MISS_RANGE = 3.0
+"""A mapped face nearer than this (and beyond the scan's nearest return) should be seen by a scan, m."""
+MAX_MISSES = 3
+"""Consecutive scans covering a mapped face without finding it after which it is forgotten."""
+_EPS_T = 1e-9
+
+
+@dataclass(frozen=True)
+class PerceptionSpec:
+    """One terrain sensor and odometry's figures (sources in the module docstring)."""
+
+    name: str
+    """Preset name."""
+    exact: bool = False
+    """Return the simulator's exact next face (the paper's perfect map); every other field is then unused."""
+    rays: int = 48
+    """Rays in the scan fan."""
+    elevation_top_deg: float = -1.0
+    """Elevation of the shallowest ray relative to the chassis's x axis, deg (negative: below)."""
+    elevation_bottom_deg: float = -67.0
+    """Elevation of the steepest ray, deg."""
+    rate_hz: float = 10.0
+    """Scan rate, Hz."""
+    latency_s: float = 0.1
+    """Delay from a scan to its result being applied, s."""
+    range_min: float = 0.3
+    """Blind zone: no return nearer than this, m."""
+    range_max: float = 20.0
+    """No return farther than this, m."""
+    range_sigma: float = 0.0
+    """Constant part of the range noise's standard deviation, m."""
+    range_sigma_per_m: float = 0.0
+    """Part of the range noise's standard deviation proportional to range (a fraction)."""
+    range_sigma_per_m2: float = 0.0
+    """Part of the range noise's standard deviation proportional to range squared, 1/m (stereo)."""
+    range_bias: float = 0.0
+    """Half-width of the per-episode uniform range offset, m."""
+    range_scale_sigma: float = 0.0
+    """Standard deviation of the per-episode range scale error (a fraction)."""
+    dropout: float = 0.0
+    """Probability that a ray returns nothing."""
+    mount_pitch_sigma_deg: float = 0.0
+    """Standard deviation of the per-episode sensor mount pitch error, deg."""
+    odometry_scale_sigma: float = 0.0
+    """Standard deviation of the per-episode wheel-odometry scale error (a fraction)."""
+    odometry_noise: float = 0.0
+    """White noise on each step's odometry increment, as a fraction of it."""
+    min_face_height: float = 0.08
+    """Smallest height change reported as a face, m."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise SettingsError(f"name={self.name!r} is not valid: a non-empty string")
+        if not isinstance(self.exact, bool):
+            raise SettingsError(f"exact={self.exact!r} is not valid: true or false")
+        if isinstance(self.rays, bool) or not isinstance(self.rays, int):
+            raise SettingsError(f"rays={self.rays!r} is not valid: an integer from 8 to 256")
+        check_range("rays", self.rays, 8, 256)
+        check_range("elevation_top_deg", self.elevation_top_deg, -60.0, 10.0, unit="deg")
+        check_range("elevation_bottom_deg", self.elevation_bottom_deg, -89.0, self.elevation_top_deg - 5.0, unit="deg")
+        check_range("rate_hz", self.rate_hz, 1.0, 100.0, unit="Hz")
+        check_range("latency_s", self.latency_s, 0.0, 1.0, unit="s")
+        check_range("range_min", self.range_min, 0.0, 2.0, unit="m")
+        check_range("range_max", self.range_max, self.range_min + 0.5, 200.0, unit="m")
+        check_range("range_sigma", self.range_sigma, 0.0, 0.5, unit="m")
+        check_range("range_sigma_per_m", self.range_sigma_per_m, 0.0, 0.2)
+        check_range("range_sigma_per_m2", self.range_sigma_per_m2, 0.0, 0.1, unit="1/m")
+        check_range("range_bias", self.range_bias, 0.0, 0.2, unit="m")
+        check_range("range_scale_sigma", self.range_scale_sigma, 0.0, 0.1)
+        check_range("dropout", self.dropout, 0.0, 1.0)
+        check_range("mount_pitch_sigma_deg", self.mount_pitch_sigma_deg, 0.0, 5.0, unit="deg")
+        check_range("odometry_scale_sigma", self.odometry_scale_sigma, 0.0, 0.2)
+        check_range("odometry_noise", self.odometry_noise, 0.0, 1.0)
+        check_range("min_face_height", self.min_face_height, 0.01, 0.3, unit="m")
+
+    def sigma(self, r: Array | float) -> Array | float:
+        """Range noise standard deviation at range ``r``, m."""
+        return self.range_sigma + self.range_sigma_per_m * r + self.range_sigma_per_m2 * r * r
+
+    def elevations(self) -> Array:
+        """The rays' nominal elevations, rad, steepest first (near to far along flat ground)."""
+        return np.radians(np.linspace(self.elevation_bottom_deg, self.elevation_top_deg, self.rays))
+
+
+_COMMON = {"odometry_scale_sigma": 0.01, "odometry_noise": 0.02, "mount_pitch_sigma_deg": 0.1}
+
+SPECS: dict[str, PerceptionSpec] = {
+    "ideal": PerceptionSpec("ideal", exact=True),
+    "lidar": PerceptionSpec(
+        "lidar",
+        rays=56,
+        elevation_top_deg=-1.0,
+        elevation_bottom_deg=-80.0,
+        rate_hz=10.0,
+        latency_s=0.1,
+        range_min=0.3,
+        range_max=20.0,
+        range_sigma=0.010,
+        range_sigma_per_m=0.003,
+        range_bias=0.02,
+        dropout=0.01,
+        **_COMMON,  # type: ignore[arg-type]
+    ),
+    "stereo": PerceptionSpec(
+        "stereo",
+        rays=48,
+        elevation_top_deg=-1.0,
+        elevation_bottom_deg=-59.0,
+        rate_hz=15.0,
+        latency_s=0.08,
+        range_min=0.2,
+        range_max=6.0,
+        range_sigma_per_m2=0.0067,
+        range_scale_sigma=0.01,
+        dropout=0.05,
+        **_COMMON,  # type: ignore[arg-type]
+    ),
+}
+"""Every preset's figures (sources in the module docstring)."""
+
+PRESETS = tuple(SPECS)
+"""Preset names."""
+
+
+def spec(preset: str) -> PerceptionSpec:
+    """The figures of ``preset`` (one of :data:`PRESETS`)."""
+    check_choice("perception preset", preset, PRESETS)
+    return SPECS[preset]
+
+
+@dataclass(frozen=True)
+class FaceDetection:
+    """A face found in one scan, in the level frame of the chassis centre at the scan."""
+
+    x: float
+    """Horizontal distance from the chassis centre to the face, m."""
+    height: float
+    """Height change across the face, m (negative: a drop)."""
+    ground_x: float
+    """Median x of the points taken as the level before the face, m."""
+    top_x: float
+    """Median x of the points taken as the level after the face, m."""
+
+
+def _median(a: Array) -> float:
+    """Median of a short array (numpy's median costs ~10 us of overhead per call on a few dozen values)."""
+    v = sorted(a.tolist())
+    n = len(v)
+    return float(v[n // 2]) if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2.0
+
+
+def _best_split(z: Array, min_side: int) -> tuple[int, float] | None:
+    """(k, |mean(z[k:]) - mean(z[:k])|) for the k minimising both sides' squared deviation from their means."""
+    n = len(z)
+    if n < 2 * min_side:
+        return None
+    c1 = np.cumsum(z)
+    c2 = np.cumsum(z * z)
+    k = np.arange(min_side, n - min_side + 1)
+    left = c2[k - 1] - c1[k - 1] ** 2 / k
+    right = (c2[-1] - c2[k - 1]) - (c1[-1] - c1[k - 1]) ** 2 / (n - k)
+    i = int(np.argmin(left + right))
+    kk = int(k[i])
+    return kk, abs((c1[-1] - c1[kk - 1]) / (n - kk) - c1[kk - 1] / kk)
+
+
+def _level(sel: Mask, dist: Array) -> Mask:
+    """``sel``, or if it holds fewer than MIN_LEVEL_POINTS, the MIN_LEVEL_POINTS candidates nearest the face."""
+    if sel.sum() >= MIN_LEVEL_POINTS:
+        return sel
+    cand = np.flatnonzero(np.isfinite(dist))
+    out = np.zeros(len(sel), dtype=bool)
+    out[cand[np.argsort(dist[cand])[:MIN_LEVEL_POINTS]]] = True
+    return out
+
+
+def _refine(
+    x: Array, z: Array, m: Array, k: int, g: float, t: float, min_height: float
+) -> tuple[FaceDetection | None, int, int]:
+    """Locate the face between levels g and t in one segment; also the index range its riser occupies."""
+    face = None
+    gx = tx = math.nan
+    near = np.zeros(len(x), dtype=bool)
+    margin = _median(m)
+    for _ in range(3):
+        loc = _locate(x, z, k, g, t, margin)
+        if loc is None or loc[1] > MAX_RISER_WIDTH:
+            face = None
+            break
+        face = loc[0]
+        before = x < face - m
+        after = x > face + m
+        # Within LEVEL_WINDOW of the face, or the few nearest points when the fan is sparse there (far away).
+        near = _level(before & (x > face - LEVEL_WINDOW), np.where(before, face - x, np.inf))
+        if t < g:
+            # Beyond a drop's edge the riser is hidden: the lower level starts after the shadow.
+            far = after
+        else:
+            far = _level(after & (x < face + LEVEL_WINDOW), np.where(after, x - face, np.inf))
+        if not near.any() or not far.any():
+            face = None
+            break
+        g, t = _median(z[near]), _median(z[far])
+        gx, tx = _median(x[near]), _median(x[far])
+    if face is None:
+        return None, len(x), len(x)
+    inside = np.flatnonzero((x >= face - m) & (x <= face + m))
+    a = int(inside[0]) if len(inside) else int(np.flatnonzero(near)[-1]) + 1
+    b = int(inside[-1]) + 1 if len(inside) else a
+    if abs(t - g) < min_height:
+        return None, a, b
+    return FaceDetection(x=face, height=t - g, ground_x=gx, top_x=tx), a, b
+
+
+def _segment(
+    x: Array, z: Array, m: Array, lo: int, hi: int, min_height: float, depth: int, out: list[FaceDetection]
+) -> None:
+    """Binary segmentation of the profile [lo, hi): a face at the best split, then each side without its riser."""
+    if depth <= 0:
+        return
+    best = _best_split(z[lo:hi], 2)
+    # The means' difference is a cheap first test: a flat segment's is noise, far below half a face.
+    if best is None or best[1] < min_height / 2:
+        return
+    k = best[0]
+    split = lo + k
+    g, t = _median(z[lo:split]), _median(z[split:hi])
+    if abs(t - g) < min_height:
+        return
+    det, a, b = _refine(x[lo:hi], z[lo:hi], m[lo:hi], k, g, t, min_height)
+    if det is None:
+        a, b = k, k
+    else:
+        out.append(det)
+    _segment(x, z, m, lo, lo + a, min_height, depth - 1, out)
+    _segment(x, z, m, lo + b, hi, min_height, depth - 1, out)
+
+
+def _locate(x: Array, z: Array, k: int, g: float, t: float, margin: float) -> tuple[float, float] | None:
+    """(face x, riser width) at the split before index k between the levels g and t, or None."""
+    h = t - g
+    if h < 0.0:
+        # A drop: the riser faces away, so the edge is the last point before the split still on the upper level.
+        i = k - 1
+        while i >= 0 and z[i] < g + h / 2:
+            i -= 1
+        return (float(x[i]), 0.0) if i >= 0 else None
+    # The riser's own returns: the run of points between the levels around the split (contiguous along the
+    # fan, so a far point that happens to lie between the levels is not taken for part of this riser).
+    band = (z > g + h / 4) & (z < t - h / 4)
+    a = b = k
+    while a > 0 and band[a - 1]:
+        a -= 1
+    while b < len(z) and band[b]:
+        b += 1
+    if b > a:
+        xr = x[a:b]
+        return _median(xr), max(float(xr.max() - xr.min()) - 2 * margin, 0.0)
+    if k <= 0 or k >= len(z):
+        return None
+    return (float(x[k - 1]) + float(x[k])) / 2, 0.0
+
+
+def find_faces(x: Array, z: Array, min_height: float, margin: float | Array = 0.03) -> list[FaceDetection]:
+    """Faces in a terrain profile, nearest first.
+
+    Args:
+        x: Horizontal distances of the returns ahead of the chassis centre, in fan order (near to far), m.
+        z: Their heights relative to the chassis centre, m.
+        min_height: Smallest height change reported, m.
+        margin: How far from a face a point must be to count as level ground, m (a scalar, or one per
+            point: the ranging noise makes risers look thick).
+
+    Returns:
+        The faces found. Each one's height is the median height of the points after it minus that of the
+        points before it, both within :data:`LEVEL_WINDOW` of the face; under an attitude error ``delta``
+        it is off by about ``tan(delta) * (top_x - ground_x)``.
+    """
+    x = np.asarray(x, dtype=float)
+    z = np.asarray(z, dtype=float)
+    m = np.array(np.broadcast_to(np.asarray(margin, dtype=float), x.shape))
+    faces: list[FaceDetection] = []
+    _segment(x, z, m, 0, len(z), min_height, MAX_FACES_PER_SCAN, faces)
+    return sorted(faces, key=lambda f: f.x)
+
+
+def level_rotation(pitch: float, roll: float) -> Array:
+    """Chassis-to-level-frame rotation for pitch (nose-up) and roll (left-up), rad: R_y(-pitch) R_x(roll)."""
+    cp, sp, cr, sr = math.cos(pitch), math.sin(pitch), math.cos(roll), math.sin(roll)
+    return np.array([[cp, -sp * sr, -sp * cr], [0.0, cr, -sr], [sp, cp * sr, cp * cr]])
+
+
+@dataclass
+class MappedFace:
+    """A face in the odometry frame, fused over scans."""
+
+    s: float
+    """Position along the odometry's distance, m."""
+    var: float
+    """Variance of ``s``, m^2."""
+    height: float
+    """Height change across the face, m."""
+    var_height: float
+    """Variance of ``height``, m^2."""
+    scans: int = 1
+    """Scans fused into it."""
+    missed: int = 0
+    """Consecutive scans that covered it and did not find it."""
+
+
+@dataclass
+class _Pending:
+    release_t: float
+    s: float
+    detections: list[FaceDetection] = field(default_factory=list)
+    sigmas: list[float] = field(default_factory=list)
+    near: float = math.inf  # the scan's nearest return, x ahead of the chassis centre
+
+
+class TerrainPerception:
+    """Estimates the distance to the next face and its height, once per control step.
+
+    Usage, per episode::
+
+        perception = TerrainPerception("lidar")
+        perception.reset(seed=seed)               # after sim.reset()
+        d, h = perception.update(sim, pitch_est, roll_est, 0.0)       # at the reset observation
+        for each control step:
+            sim.step(...)
+            d, h = perception.update(sim, pitch_est, roll_est, dt)    # dt: the control period, s
+
+    ``spec`` may be replaced between updates (e.g. with ``dropout=1.0`` to black the sensor out).
+    """
+
+    def __init__(self, preset: str | PerceptionSpec = "ideal") -> None:
+        """Set up the perception of ``preset`` (a name in :data:`PRESETS` or a :class:`PerceptionSpec`)."""
+        self.spec = preset if isinstance(preset, PerceptionSpec) else spec(preset)
+        self._model_key: int | None = None
+        self.reset(seed=0)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, *, seed: int | None = None) -> None:
+        """Forget the map and draw the episode's errors (scale, offsets, mount) from ``seed``."""
+        s = self.spec
+        self._rng = np.random.default_rng(seed)
+        rng = self._rng
+        # Always the same draws in the same order, whatever the figures: a seed fixes the realisation.
+        u = rng.standard_normal(4)
+        self.range_scale = s.range_scale_sigma * float(u[0])
+        self.range_offset = s.range_bias * (2.0 * float(rng.uniform()) - 1.0)
+        self.mount_pitch = math.radians(s.mount_pitch_sigma_deg) * float(u[1])
+        self.odometry_scale = s.odometry_scale_sigma * float(u[2])
+        self.time = 0.0
+        """Perception clock, s (the sum of the update periods since reset)."""
+        self.odometry = 0.0
+        """Distance driven by wheel odometry since reset, m."""
+        self.faces: list[MappedFace] = []
+        """The mapped faces not yet retired, in odometry-frame order."""
+        self.scans = 0
+        """Scans taken since reset."""
+        self.last_detections: list[FaceDetection] = []
+        """The faces found by the latest scan (level frame at that scan)."""
+        self.last_points: Array = np.zeros((0, 2))
+        """The latest scan's returns (x, z) in the level frame of the chassis centre, m."""
+        self._next_scan = 0.0
+        self._pending: list[_Pending] = []
+        self._wheel_angles: Array | None = None
+
+    def _bind(self, sim: RoverSim) -> None:
+        m = sim.model
+        if self._model_key == id(m):
+            return
+        try:
+            self._site = m.site(SENSOR_SITE).id
+        except KeyError:
+            raise ValueError(f"the rover model has no {SENSOR_SITE!r} site to cast the scan from") from None
+        self._chassis = m.body("chassis").id
+        self._site_body = m.site_pos[self._site].copy()
+        self._wheel_qpos = np.array([m.jnt_qposadr[m.joint(w).id] for w in WHEELS])
+        self._wheel_body = np.array([m.body(w).id for w in WHEELS])
+        self._group = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
+        self._model_key = id(m)
+
+    # ------------------------------------------------------------------ update
+    def update(self, sim: RoverSim, pitch: float, roll: float, dt: float) -> tuple[float, float]:
+        """Advance by ``dt`` and return (distance to the next face, its height), m.
+
+        Args:
+            sim: The rover simulation (its state is read, never changed).
+            pitch: Estimated chassis pitch, rad (nose-up).
+            roll: Estimated chassis roll, rad (left-up).
+            dt: Time since the previous update, s (0 for the first one after reset).
+
+        Returns:
+            The horizontal distance from the chassis centre to the next face (``50.0`` when none is known)
+            and the face's height change (``0.0`` when none).
+        """
+        if self.spec.exact:
+            # The same float operations as ClosedLoop.observation: the paper protocol's numbers must not move.
+            x = float(sim.chassis_position()[0])
+            face = sim.next_face()
+            distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
+            height = face.height if face is not None else 0.0
+            return distance, height
+        self._bind(sim)
+        self.time += dt
+        self._odometry(sim)
+        if self.time >= self._next_scan - _EPS_T:
+            self._scan(sim, pitch, roll)
+            self._next_scan = max(self._next_scan + 1.0 / self.spec.rate_hz, self.time + _EPS_T)
+        while self._pending and self._pending[0].release_t <= self.time + _EPS_T:
+            self._fuse(self._pending.pop(0))
+        self._retire(sim, pitch, roll)
+        if not self.faces:
+            return NO_OBSTACLE_DISTANCE, 0.0
+        face0 = self.faces[0]
+        return face0.s - self.odometry, face0.height
+
+    def _odometry(self, sim: RoverSim) -> None:
+        angles = sim.data.qpos[self._wheel_qpos].copy()
+        noise = float(self._rng.standard_normal())
+        if self._wheel_angles is not None:
+            step = float(np.mean(angles - self._wheel_angles)) * WHEEL_RADIUS
+            ds = step * (1.0 + self.odometry_scale) * (1.0 + self.spec.odometry_noise * noise)
+            self.odometry += ds
+            grow = ODOMETRY_DRIFT**2 * abs(ds)
+            for f in self.faces:
+                f.var += grow
+        self._wheel_angles = angles
+
+    def _scan(self, sim: RoverSim, pitch: float, roll: float) -> None:
+        s = self.spec
+        m, d = sim.model, sim.data
+        n = s.rays
+        elev = s.elevations()
+        # Cast along the true directions (mount error included) from the site's true pose.
+        cast = elev + self.mount_pitch
+        body_dirs = np.stack([np.cos(cast), np.zeros(n), np.sin(cast)], axis=1)
+        xmat = d.xmat[self._chassis].reshape(3, 3)
+        vec = (body_dirs @ xmat.T).ravel()
+        geomid = np.empty(n, dtype=np.int32)
+        dist = np.empty(n)
+        mujoco.mj_multiRay(
+            m, d, d.site_xpos[self._site], vec, self._group, 1, self._chassis, geomid, dist, None, n, s.range_max
+        )
+        rng = self._rng
+        draws = rng.standard_normal(n)
+        drops = rng.uniform(size=n)
+        ok = (geomid >= 0) & (dist >= s.range_min) & (dist <= s.range_max) & (drops >= s.dropout)
+        # A return from the rover itself (not the world body's terrain) is no return.
+        ok &= m.geom_bodyid[np.maximum(geomid, 0)] == 0
+        r_true = dist[ok]
+        sig = np.asarray(s.sigma(r_true), dtype=float)
+        r = r_true * (1.0 + self.range_scale) + self.range_offset + sig * draws[ok]
+        # Placed along the nominal directions, rotated by the estimated attitude.
+        nominal = np.stack([np.cos(elev[ok]), np.zeros(len(r)), np.sin(elev[ok])], axis=1)
+        pts = (self._site_body + r[:, None] * nominal) @ level_rotation(pitch, roll).T
+        px, pz = pts[:, 0], pts[:, 2]
+        self.last_points = np.stack([px, pz], axis=1)
+        margin = 3.0 * sig + 0.02
+        dets = find_faces(px, pz, s.min_face_height, margin) if len(px) >= 4 else []
+        self.last_detections = dets
+        self.scans += 1
+        sigmas = []
+        for det in dets:
+            # The measurement's spread: the ranging noise at the face, not below 5 mm (the fan's spacing).
+            r_face = math.hypot(det.x - float(self._site_body[0]), 0.3)
+            sigmas.append(max(float(s.sigma(r_face)), 0.005))
+        near = float(px.min()) if len(px) else math.inf
+        self._pending.append(_Pending(self.time + s.latency_s, self.odometry, dets, sigmas, near))
+
+    def _fuse(self, p: _Pending) -> None:
+        matched: set[int] = set()
+        for det, sig in zip(p.detections, p.sigmas, strict=True):
+            s_new = p.s + det.x
+            var_m = sig * sig
+            best = None
+            for f in self.faces:
+                if abs(f.s - s_new) < GATE + 3.0 * math.sqrt(f.var + var_m) and (
+                    best is None or abs(f.s - s_new) < abs(best.s - s_new)
+                ):
+                    best = f
+            if best is None:
+                self.faces.append(MappedFace(s=s_new, var=var_m, height=det.height, var_height=var_m))
+                matched.add(id(self.faces[-1]))
+                continue
+            matched.add(id(best))
+            best.missed = 0
+            w = best.var / (best.var + var_m)
+            best.s += w * (s_new - best.s)
+            best.var *= 1.0 - w
+            wh = best.var_height / (best.var_height + var_m)
+            best.height += wh * (det.height - best.height)
+            best.var_height *= 1.0 - wh
+            best.scans += 1
+        # A mapped face well inside a scan's view that the scan did not find is a ghost (a far detection
+        # placed off by the fan's sparse spacing, then re-found elsewhere): after MAX_MISSES in a row, forget it.
+        for f in self.faces:
+            if id(f) not in matched and p.near + GATE < f.s - p.s < MISS_RANGE:
+                f.missed += 1
+        self.faces = sorted((f for f in self.faces if f.missed < MAX_MISSES), key=lambda f: f.s)
+
+    def _retire(self, sim: RoverSim, pitch: float, roll: float) -> None:
+        if not self.faces:
+            return
+        d = sim.data
+        xmat = d.xmat[self._chassis].reshape(3, 3)
+        rel = (d.xpos[self._wheel_body] - d.xpos[self._chassis]) @ xmat  # chassis frame (encoders' kinematics)
+        rear = float((rel @ level_rotation(pitch, roll).T)[:, 0].min())
+        self.faces = [f for f in self.faces if f.s - self.odometry > rear - WHEEL_RADIUS]
