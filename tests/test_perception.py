@@ -212,6 +212,15 @@ def test_find_faces_on_synthetic_profiles() -> None:
     assert face.x == pytest.approx(2.0)
     assert face.height == pytest.approx(0.3)
     assert find_faces(x, np.full_like(x, -0.5), 0.08) == []
+    # A far return that happens to lie between the two levels is not part of this riser.
+    (face,) = find_faces(np.append(x, 11.9), np.append(z, -0.35), 0.08)
+    assert face.x == pytest.approx(2.0)
+    # Two steps in one scan: both found, nearest first.
+    x2 = np.concatenate([x, np.full(4, 3.5), np.linspace(3.55, 4.5, 8)])
+    z2 = np.concatenate([z, np.linspace(-0.17, -0.08, 4), np.full(8, -0.05)])
+    near, far = find_faces(x2, z2, 0.08)
+    assert (near.x, far.x) == (pytest.approx(2.0), pytest.approx(3.5))
+    assert (near.height, far.height) == (pytest.approx(0.3), pytest.approx(0.15))
     # A gentle ramp rising the same 30 cm over 1.5 m is a slope, not a face.
     ramp = np.interp(x, [0.5, 1.2, 2.7, 3.0], [-0.5, -0.5, -0.2, -0.2])
     assert find_faces(x, ramp, 0.08) == []
