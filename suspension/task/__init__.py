@@ -9,7 +9,9 @@ and the controllers, environments and harness above:
   :class:`Scenario` and the terrain registry;
 * :mod:`~suspension.task.rules`: the episode rules (crossed, flipped,
   overturned, stalled, time limit; the paper's 20 deg / 10 deg / 430-step rules);
-* :mod:`~suspension.task.loop`: :func:`build_loop`, the one closed-loop builder.
+* :mod:`~suspension.task.loop`: :func:`build_loop`, the one closed-loop builder;
+* :mod:`~suspension.task.perception`: terrain perception from a simulated scan line and wheel odometry
+  (presets `ideal`, `lidar`, `stereo`; not yet wired into the closed loop, which uses `ideal` values).
 
 Imports run one way: :mod:`suspension.sim` and :mod:`suspension.estimation` ->
 :mod:`suspension.task` -> :mod:`suspension.controllers` -> envs, evaluation, training.
