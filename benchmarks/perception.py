@@ -44,11 +44,11 @@ from typing import Any
 
 import numpy as np
 
-from suspension.evaluation.scenario import Scenario
-from suspension.loop import ClosedLoop
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS
+from suspension.task.loop import ClosedLoop
 from suspension.task.perception import PRESETS, TerrainPerception
+from suspension.task.scenario import Scenario
 
 TARGET_PRESET = "lidar"
 TARGET_ATTITUDE = "kalman"
@@ -78,7 +78,7 @@ class Run:
 def traverse(seeds: int) -> tuple[list[Run], np.ndarray, dict[str, int], int]:
     """Run the passive traversal once with every perception attached."""
     sc = Scenario()  # the paper's 32 cm step, bmi088 IMU
-    sim = RoverSim(sc.terrain(sc.seed), sc.plant(), actuation="passive")
+    sim = RoverSim(sc.build_terrain(sc.seed), sc.plant(), actuation="passive")
     loop = ClosedLoop(sim, imu_noise=sc.imu_noise)
     runs = [Run("ideal", "truth", 0, TerrainPerception("ideal"))]
     for preset in PRESETS:

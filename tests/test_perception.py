@@ -8,12 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from suspension.evaluation.scenario import Scenario
-from suspension.loop import ClosedLoop
 from suspension.settings import SettingsError
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.sim.terrain import StepTerrain
+from suspension.task.loop import ClosedLoop
 from suspension.task.perception import (
     PRESETS,
     FaceDetection,
@@ -22,6 +21,7 @@ from suspension.task.perception import (
     find_faces,
     spec,
 )
+from suspension.task.scenario import Scenario
 
 DT = Scenario().physics.control_dt
 BIAS = math.radians(1.0)

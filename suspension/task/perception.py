@@ -142,10 +142,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.controllers.base import NO_OBSTACLE_DISTANCE
 from suspension.settings import SettingsError, check_choice, check_range
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS, WHEELS
+from suspension.task.observation import NO_OBSTACLE_DISTANCE
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
