@@ -1,0 +1,95 @@
+"""Rendering the task: the env's ``rgb_array`` frames offscreen, and the interactive viewer under Xvfb."""
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from suspension.envs import StepTraversalEnv
+
+
+def _gl_available() -> bool:
+    try:
+        import mujoco
+
+        from suspension.sim.rover import RoverSim
+
+        r = mujoco.Renderer(RoverSim().model, 64, 64)
+        r.close()
+        return True
+    except Exception:
+        return False
+
+
+needs_gl = pytest.mark.skipif(not _gl_available(), reason="no offscreen OpenGL (EGL/OSMesa)")
+
+
+@needs_gl
+def test_env_renders_rgb_array_frames_of_the_rover():
+    env = StepTraversalEnv(render_mode="rgb_array", approach=1.5)
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(10):
+        env.step(np.ones(4, dtype=np.float32))
+    later = env.render()
+    env.close()
+    assert first is not None and first.shape == (480, 640, 3) and first.dtype == np.uint8
+    assert first.std() > 10  # a picture, not a blank
+    assert not np.array_equal(first, later)  # the camera follows a moving, posing rover
+
+
+def test_env_refuses_an_unknown_render_mode():
+    from suspension.settings import SettingsError
+
+    with pytest.raises(SettingsError, match="render_mode='window' is not valid"):
+        StepTraversalEnv(render_mode="window")
+
+
+def _xvfb():
+    """A virtual display, or skip."""
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed (.ci/run installs Debian's xvfb)")
+    display = f":{90 + os.getpid() % 9}"
+    proc = subprocess.Popen(["Xvfb", display, "-screen", "0", "1280x720x24"], stderr=subprocess.DEVNULL)
+    time.sleep(1.0)
+    if proc.poll() is not None:
+        pytest.skip("Xvfb did not start")
+    return proc, display
+
+
+def test_view_opens_the_viewer_and_runs_the_closed_loop_in_real_time():
+    xvfb, display = _xvfb()
+    try:
+        env = {**os.environ, "DISPLAY": display, "MUJOCO_GL": "glfw"}
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "suspension.evaluation.cli",
+                "view",
+                "--controller",
+                "passive",
+                "--step-height",
+                "0.1",
+                "--realtime",
+                "20",
+                "--max-seconds",
+                "8",
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+    finally:
+        xvfb.terminate()
+        xvfb.wait()
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    # At 20x real time the 0.1 m step is crossed within the 8 wall seconds, and the episode's end is reported.
+    assert "passive: crossed at t=" in proc.stdout
