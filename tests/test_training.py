@@ -6,6 +6,7 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -74,17 +75,33 @@ def test_demo_settings_need_a_controller() -> None:
 
 
 @pytest.mark.parametrize("algo", ALGOS)
-def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path) -> None:
+def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from suspension.training.train import train
 
-    best = train(algo, _tiny(algo), tmp_path, argv=["test"])
-    assert best.is_file() and (tmp_path / "final_model.zip").is_file()
+    result = train(algo, _tiny(algo), tmp_path, argv=["test"])
+    err = capsys.readouterr().err
+    # 300 requested: whole rollouts of 64 steps on one env (SAC's train_freq, PPO's n_steps) make 320;
+    # TD3 and DDPG update every step (train_freq 1).
+    steps = 320 if algo in ("sac", "ppo") else 300
+    assert result.requested == 300 and result.steps == steps
+    assert f"{steps}/{steps}" in err and f"{steps + 1}/" not in err and "step [" not in err  # ends at its total
+    assert result.final_model.is_file()
     cfg = json.loads((tmp_path / "config.json").read_text())
     assert cfg["config"]["algo_name"] == algo and cfg["config"]["train"]["timesteps"] == 300
     assert (tmp_path / "learning_curves.png").stat().st_size > 1000
-    assert (algo != "sac") or (tmp_path / "sac_training.png").is_file()
+    # One loss row (at the end) draws no curve: the SAC figure is not written, and the run says so.
+    assert not (tmp_path / "sac_training.png").exists()
+    assert (algo != "sac") or "not written: sac_training.png" in err
     assert len((tmp_path / "evaluations.csv").read_text().splitlines()) == 2
+    assert result.evaluations == 1 and not result.final_evaluated
     assert len((tmp_path / "curves.csv").read_text().splitlines()) >= 3
+    if algo == "sac":  # sac.yaml freezes the actor for 10000 steps: the one evaluation is not kept
+        assert result.best_model is None and not (tmp_path / "best_model.zip").exists()
+        assert "ran while the actor was frozen" in result.no_best_reason
+    else:
+        assert result.best_model == tmp_path / "best_model.zip" and result.best_model.is_file()
+        assert result.best_timesteps == 200 and result.no_best_reason == ""
+    assert "-inf" not in err + result.summary()
     model = load_model(tmp_path / "final_model.zip")
     ctrl = SacController(str(tmp_path / "final_model.zip"))
     assert ctrl.act_distance == 1.0  # read from the run's config.json
@@ -92,11 +109,277 @@ def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path) -> No
     assert action.shape == (4,) and np.all(np.abs(action) <= 1.0)
 
 
-def test_cli_rejects_bad_values_naming_them(capsys: pytest.CaptureFixture[str]) -> None:
-    assert train_main(["--algo", "sac", "--timesteps", "0", "--out", "/nonexistent/x"]) == 2
-    assert "timesteps=0" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        train_main(["--algo", "a2c"])
+def _tiny_yaml(tmp_path: Path, algo: str = "sac", **train: object) -> Path:
+    """The tiny run's configuration as a YAML file for the command line."""
+    import yaml
+
+    from suspension.training.config import config_dict
+
+    cfg = override(_tiny(algo), train=dict(train)) if train else _tiny(algo)
+    data = config_dict(algo, cfg)
+    del data["algo_name"]
+    path = tmp_path / f"{algo}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_cli_says_honestly_that_no_best_model_exists(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    conf = _tiny_yaml(tmp_path, eval_freq=1000)
+    out = tmp_path / "run"
+    assert train_main(["--config", str(conf), "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert (
+        "no periodic evaluation ran (320 steps < eval_freq 1000): no best_model.zip; "
+        "final_model.zip is the last policy, not evaluated"
+    ) in cap.out
+    assert "training: sac, 320 steps (300 requested, rounded up to whole rollouts of 64 steps x 1 env(s))" in cap.err
+    assert not (out / "best_model.zip").exists() and (out / "final_model.zip").is_file()
+    assert "-inf" not in cap.out + cap.err and "{'" not in cap.out + cap.err  # no raw dict
+    assert (out / "evaluations.csv").read_text().splitlines()[1:] == []
+
+
+def test_a_stale_best_model_of_an_earlier_run_is_removed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "best_model.zip").write_text("an earlier run's")
+    assert train_main(["--config", str(_tiny_yaml(tmp_path, eval_freq=1000)), "--out", str(out)]) == 0
+    assert not (out / "best_model.zip").exists()
+    assert "best model: none" in capsys.readouterr().out
+
+
+def test_planned_timesteps_is_what_sb3_runs() -> None:
+    import gymnasium as gym
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from suspension.training.callbacks import planned_timesteps
+
+    env = DummyVecEnv([lambda: gym.make("Pendulum-v1")] * 2)
+    ppo = sb3.PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, device="cpu", seed=0)
+    assert planned_timesteps(ppo, 300) == 512  # ceil(300 / (128 * 2)) * 256
+    ppo.learn(300)
+    assert ppo.num_timesteps == 512
+    assert planned_timesteps(ppo, 512) == 512
+    sac = sb3.SAC("MlpPolicy", env, train_freq=64, learning_starts=10_000, device="cpu", seed=0)
+    assert planned_timesteps(sac, 300) == 384  # ceil(300 / (64 * 2)) * 128
+    sac.learn(300)
+    assert sac.num_timesteps == 384
+
+
+def test_every_timesteps_stays_on_its_grid() -> None:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from suspension.training.callbacks import EveryTimesteps
+
+    class Count(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.at: list[int] = []
+
+        def _on_step(self) -> bool:
+            self.at.append(self.num_timesteps)
+            return True
+
+    class FakeModel:
+        num_timesteps = 0
+
+    child = Count()
+    every = EveryTimesteps(1001, child)
+    model = FakeModel()
+    every.init_callback(model)  # type: ignore[arg-type]
+    for n in range(2, 4004, 2):  # two envs: the counter moves by 2
+        model.num_timesteps = n
+        every.on_step()
+    assert child.at == [1002, 2002, 3004]  # the first step at or past 1001, 2002, 3003
+
+
+def test_sac_figure_is_written_only_with_data(tmp_path: Path) -> None:
+    from suspension.training.plots import plot_sac
+
+    head = "timesteps,actor_loss,critic_loss,ent_coef,policy_loss,value_loss\n"
+    (tmp_path / "losses.csv").write_text(head + "500,-0.1,50,0.02,,\n")
+    assert plot_sac(tmp_path) is None and not (tmp_path / "sac_training.png").exists()
+    (tmp_path / "losses.csv").write_text(head + "500,-0.1,50,0.02,,\n1000,-0.2,40,0.019,,\n")
+    assert plot_sac(tmp_path) == tmp_path / "sac_training.png"
+    assert (tmp_path / "sac_training.png").stat().st_size > 1000
+
+
+def _fake_run(path: Path, algo: str, rewards: list[float]) -> Path:
+    path.mkdir(parents=True)
+    (path / "config.json").write_text(json.dumps({"command": None, "config": {"algo_name": algo}}))
+    rows = "".join(f"{100 * (k + 1)},0.1,{r},100,crossed,10,0.3\n" for k, r in enumerate(rewards))
+    (path / "curves.csv").write_text("timesteps,wall_s,reward,length,outcome,peak_pitch_deg,height\n" + rows)
+    return path
+
+
+def test_compare_labels_runs_apart_and_refuses_non_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from suspension.training.plots import run_label
+
+    a = _fake_run(tmp_path / "sac", "sac", [1.0, 2.0, 3.0])
+    b = _fake_run(tmp_path / "sac_scratch", "sac", [0.0, 0.5, 1.0])
+    assert [run_label(a), run_label(b)] == ["SAC (sac)", "SAC (sac_scratch)"]
+    figs = tmp_path / "figs"
+    assert train_main(["--compare", str(a), str(b), "--out", str(figs)]) == 0
+    assert (figs / "learning_curves.png").stat().st_size > 1000
+    not_a_run = tmp_path / "notes"
+    not_a_run.mkdir()
+    (not_a_run / "curves.csv").write_text("x\n")
+    for bad in (not_a_run, tmp_path / "missing", a / "curves.csv"):
+        out = tmp_path / "figs2"
+        assert train_main(["--compare", str(a), str(bad), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert str(bad) in err and "Traceback" not in err and not out.exists()
+
+
+def _snapshot(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+def _run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    """Exit status and stderr of ``suspension-train argv`` (argparse's own errors exit through SystemExit)."""
+    try:
+        code = train_main(argv)
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    return code, capsys.readouterr().err
+
+
+_BROKEN = {
+    "missing": None,
+    "broken YAML": "algo: [1\n",
+    "unknown key": "algo:\n  learnin_rate: 0.1\n",
+    "out of range": "train:\n  timesteps: -3\n",
+    "wrong type": "algo:\n  net_arch: 5\n",
+    "section not a mapping": "algo: 5\n",
+    "not a mapping": "- 1\n- 2\n",
+}
+
+
+@pytest.mark.parametrize("case", sorted(_BROKEN))
+def test_cli_refuses_a_bad_config_file(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    conf = tmp_path / "conf.yaml"
+    text = _BROKEN[case]
+    if text is not None:
+        conf.write_text(text)
+    before = _snapshot(tmp_path)
+    code, err = _run_cli(["--config", str(conf), "--out", str(tmp_path / "run")], capsys)
+    assert code == 2 and str(conf) in err and "Traceback" not in err, err
+    assert _snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("case", ["procfs", "under a file", "a file", "empty", "blank"])
+def test_cli_refuses_an_unwritable_out(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    outs = {"procfs": "/proc/x", "under a file": str(afile / "x"), "a file": str(afile), "empty": "", "blank": "  "}
+    out = outs[case]
+    before = _snapshot(tmp_path)
+    code, err = _run_cli(["--out", out, "--timesteps", "100"], capsys)
+    assert code == 2 and "--out" in err and (out.strip() == "" or out in err) and "Traceback" not in err, err
+    assert _snapshot(tmp_path) == before and not Path("/proc/x").exists() and not Path("runs").exists()
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "named"),
+    [
+        ("--timesteps", "0", "timesteps=0"),
+        ("--timesteps", "-5", "timesteps=-5"),
+        ("--timesteps", "many", "'many'"),
+        ("--n-envs", "0", "n_envs=0"),
+        ("--n-envs", "65", "n_envs=65"),
+        ("--n-envs", "2.5", "'2.5'"),
+        ("--algo", "a2c", "'a2c'"),
+        ("--seed", "-1", "seed=-1"),
+        ("--eval-freq", "0", "eval freq=0"),
+    ],
+)
+def test_cli_refuses_bad_flag_values_naming_them(
+    flag: str, value: str, named: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    code, err = _run_cli([flag, value, "--out", str(out)], capsys)
+    assert code == 2 and named in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_cli_errors_on_the_real_stderr_have_no_traceback(tmp_path: Path) -> None:
+    import subprocess
+
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("train: {timesteps: [\n")
+    for argv in (["--config", str(broken)], ["--out", "/proc/x"]):
+        cmd = [sys.executable, "-m", "suspension.training.cli", *argv, "--timesteps", "100"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2 and proc.stderr.startswith("error: ") and "Traceback" not in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.yaml"]
+
+
+def test_an_interrupt_removes_the_run_directory_it_created(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from suspension.training import callbacks
+
+    def interrupt(self: object) -> bool:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(callbacks.ProgressBar, "_on_step", interrupt)
+    conf = _tiny_yaml(tmp_path)
+    out = tmp_path / "runs" / "sac"
+    assert train_main(["--config", str(conf), "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert f"interrupted: removed {tmp_path / 'runs'}" in err and "Traceback" not in err
+    assert not (tmp_path / "runs").exists()
+    out.mkdir(parents=True)
+    (out / "notes.txt").write_text("mine")
+    assert train_main(["--config", str(conf), "--out", str(out)]) == 130
+    assert "existed before this run" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+_INT_FLAGS = {
+    "--timesteps": (1, 1_000_000_000),
+    "--n-envs": (1, 64),
+    "--seed": (0, 2**31 - 1),
+    "--eval-freq": (1, 1_000_000_000),
+}
+
+
+def _bad_values() -> Any:
+    """Hypothesis strategy of (flag, bad value) pairs, every flag of ``suspension-train``."""
+    from hypothesis import strategies as st
+
+    def outside(lo: int, hi: int) -> Any:
+        return st.one_of(st.integers(max_value=lo - 1), st.integers(min_value=hi + 1)).map(str)
+
+    not_an_int = st.text(min_size=1, max_size=8).filter(lambda s: not s.strip().lstrip("+-").isdigit())
+    ints = [st.tuples(st.just(f), st.one_of(outside(lo, hi), not_an_int)) for f, (lo, hi) in _INT_FLAGS.items()]
+    algo = st.tuples(st.just("--algo"), st.text(max_size=8).filter(lambda s: s not in ALGOS))
+    reward = st.tuples(st.just("--reward"), st.text(max_size=8).filter(lambda s: s not in ("paper", "shaped")))
+    name = st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12)
+    out = st.tuples(st.just("--out"), st.one_of(name.map(lambda n: f"/proc/{n}/run"), st.sampled_from(["", " "])))
+    config = st.tuples(st.just("--config"), name.map(lambda n: f"/nonexistent/{n}.yaml"))
+    return st.one_of(*ints, algo, reward, out, config)
+
+
+def test_property_bad_flag_values_exit_2_without_traceback_or_output(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hypothesis import HealthCheck, given, settings
+
+    monkeypatch.chdir(tmp_path)  # the default --out, runs/<algo>, would land here
+    out = tmp_path / "run"
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(_bad_values())
+    def check(case: tuple[str, str]) -> None:
+        flag, value = case
+        argv = [flag, value] if flag == "--out" else [flag, value, "--out", str(out)]
+        code, err = _run_cli(argv, capsys)
+        assert code == 2, (argv, err)
+        assert "Traceback" not in err and err.strip(), (argv, err)
+        assert list(tmp_path.iterdir()) == [], argv
+
+    check()
 
 
 def test_configs_load_and_refuse_unknown_keys(tmp_path: Path) -> None:

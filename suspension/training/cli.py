@@ -8,22 +8,35 @@ Examples::
 
 Hyperparameters come from ``configs/<algo>.yaml`` (or ``--config FILE``); the
 flags override the run's length, seed, vectorisation and reward.
+
+Every input is checked before anything is written: a missing, broken or
+out-of-range configuration, a bad flag value or an ``--out`` that cannot be
+written ends with a message naming it and exit status 2. The run directory is
+created when training starts; an interrupt (Ctrl-C) removes it again if the run
+created it, and exits with status 130.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
 from pathlib import Path
+from typing import Any
 
 from suspension.settings import SettingsError
 from suspension.training.config import ALGOS
 
 
+class UsageError(Exception):
+    """A command-line value that cannot be used; the message names it and why."""
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="suspension-train", description=__doc__.split("\n\n")[0])
     p.add_argument("--algo", choices=ALGOS, default="sac", help="algorithm (default: sac)")
-    p.add_argument("--config", type=Path, help="YAML run configuration (default: the packaged configs/<algo>.yaml)")
+    p.add_argument("--config", help="YAML run configuration (default: the packaged configs/<algo>.yaml)")
     p.add_argument("--timesteps", type=int, help="environment steps (default: from the config)")
     p.add_argument("--seed", type=int, help="seed (default: from the config)")
     p.add_argument("--n-envs", type=int, help="vectorised environments (default: from the config)")
@@ -32,10 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-demos", action="store_true", help="train from scratch: no demonstrations, no behaviour cloning"
     )
-    p.add_argument("--out", type=Path, help="output directory (default: runs/<algo>)")
+    p.add_argument("--out", help="output directory (default: runs/<algo>; runs/figures with --compare)")
     p.add_argument(
         "--compare",
-        type=Path,
         nargs="+",
         metavar="RUN",
         help="only plot the learning curves of these run directories into --out",
@@ -43,47 +55,138 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_writable_dir(raw: str, flag: str = "--out") -> Path:
+    """``raw`` as a directory this process can create or write into, without creating it.
+
+    The nearest existing ancestor must be a directory we may write: ``os.access`` first, then
+    (``access`` says yes to everything for root, even on /proc) a probe directory made and
+    removed in it at once.
+
+    Raises:
+        UsageError: naming the path and the reason.
+    """
+    if not raw.strip():
+        raise UsageError(f"{flag} {raw!r}: an empty path; give the directory to write into")
+    path = Path(raw)
+    try:
+        anc = path.absolute()
+        while not anc.exists() and anc != anc.parent:
+            anc = anc.parent
+        if not anc.is_dir():
+            where = "it" if anc == path.absolute() else str(anc)
+            raise UsageError(f"{flag} {raw}: {where} is a file, not a directory")
+        if not os.access(anc, os.W_OK | os.X_OK):
+            raise UsageError(f"{flag} {raw}: {anc} is not writable")
+        name_max = os.pathconf(anc, "PC_NAME_MAX")
+        for part in path.absolute().relative_to(anc).parts:
+            if len(os.fsencode(part)) > name_max:
+                raise UsageError(f"{flag} {raw}: the name {part[:40]!r}... is longer than {name_max} bytes")
+        os.rmdir(tempfile.mkdtemp(prefix=".suspension-train-probe-", dir=anc))
+    except OSError as exc:
+        raise UsageError(f"{flag} {raw}: cannot write in {anc}: {exc.strerror or exc}") from None
+    except ValueError as exc:  # e.g. an embedded NUL byte
+        raise UsageError(f"{flag} {raw!r}: not a usable path: {exc}") from None
+    return path
+
+
+def _load(args: argparse.Namespace) -> Any:
+    """The resolved configuration of the command line (raises UsageError)."""
+    import yaml
+
+    from suspension.training.config import load_config, override
+
+    where = f"--config {args.config}" if args.config is not None else f"the packaged {args.algo}.yaml"
+    if args.config is not None and not args.config.strip():
+        raise UsageError("--config '': an empty path; give a YAML file")
+    try:
+        cfg = load_config(args.algo, args.config)
+    except FileNotFoundError:
+        raise UsageError(f"{where}: no such file") from None
+    except OSError as exc:
+        raise UsageError(f"{where}: cannot read: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise UsageError(f"{where}: not valid YAML: {' '.join(str(exc).split())}") from None
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"{where}: not a text file ({exc.reason})") from None
+    except (SettingsError, TypeError, ValueError) as exc:
+        raise UsageError(f"{where}: {exc}") from None
+    flags = (
+        ("--timesteps", "timesteps", args.timesteps),
+        ("--seed", "seed", args.seed),
+        ("--n-envs", "n_envs", args.n_envs),
+        ("--eval-freq", "eval_freq", args.eval_freq),
+    )
+    train_over: dict[str, Any] = {}
+    for flag, key, value in flags:
+        if value is None:
+            continue
+        try:
+            override(cfg, train={key: value})
+        except SettingsError as exc:
+            raise UsageError(f"{flag} {value}: {exc}") from None
+        train_over[key] = value
+    if args.no_demos:
+        train_over.update(demo_controller="", demo_episodes=0, bc_steps=0)
+    try:
+        return override(cfg, env={"reward": args.reward} if args.reward else {}, train=train_over)
+    except SettingsError as exc:
+        raise UsageError(f"{where} with the flags: {exc}") from None
+
+
+def _check_run_dir(raw: str) -> Path:
+    """``raw`` as a training run's directory: config.json (naming the algorithm) and curves.csv."""
+    import json
+
+    run = Path(raw)
+    if not run.is_dir():
+        raise UsageError(f"--compare {raw}: not a directory")
+    try:
+        json.loads((run / "config.json").read_text())["config"]["algo_name"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UsageError(f"--compare {raw}: not a run directory (no readable config.json)") from None
+    if not (run / "curves.csv").is_file():
+        raise UsageError(f"--compare {raw}: not a run directory (no curves.csv)")
+    return run
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from suspension.training.plots import plot_compare
+
+    runs = [_check_run_dir(r) for r in args.compare]
+    out = check_writable_dir(args.out if args.out is not None else "runs/figures")
+    path = plot_compare(runs, out)
+    if path is None:
+        raise UsageError(f"--compare: no finished episode in {', '.join(args.compare)}: nothing to plot")
+    print(f"wrote {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``suspension-train``; returns the exit status."""
     args = _parser().parse_args(argv)
     raw = list(sys.argv[1:] if argv is None else argv)
-    if args.compare:
-        from suspension.training.plots import plot_compare
-
-        missing = [str(r) for r in args.compare if not (r / "curves.csv").is_file()]
-        if missing:
-            print(f"error: no curves.csv in {', '.join(missing)}", file=sys.stderr)
-            return 2
-        path = plot_compare(list(args.compare), args.out or Path("runs/figures"))
-        print(f"wrote {path}")
-        return 0
-    from suspension.training.config import load_config, override
-
     try:
-        cfg = load_config(args.algo, args.config)
-        env = {"reward": args.reward} if args.reward else {}
-        train_over = {
-            k: v
-            for k, v in (
-                ("timesteps", args.timesteps),
-                ("seed", args.seed),
-                ("n_envs", args.n_envs),
-                ("eval_freq", args.eval_freq),
-            )
-            if v is not None
-        }
-        if args.no_demos:
-            train_over.update(demo_controller="", demo_episodes=0, bc_steps=0)
-        cfg = override(cfg, env=env, train=train_over)
-    except (SettingsError, OSError) as exc:
+        if args.compare:
+            return _compare(args)
+        cfg = _load(args)
+        out = check_writable_dir(args.out if args.out is not None else str(Path("runs") / args.algo))
+    except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    out = args.out or Path("runs") / args.algo
-    from suspension.training.train import train
+    except KeyboardInterrupt:
+        print("interrupted before training: nothing written", file=sys.stderr)
+        return 130
+    from suspension.training.train import TrainingInterrupted, train
 
-    best = train(args.algo, cfg, out, argv=["suspension-train", *raw])
-    print(f"best model: {best}")
-    print(f"figures and logs: {out}")
+    try:
+        result = train(args.algo, cfg, out, argv=["suspension-train", *raw])
+    except TrainingInterrupted as exc:
+        if exc.removed is not None:
+            print(f"interrupted: removed {exc.removed}, which this run had created", file=sys.stderr)
+        else:
+            print(f"interrupted: {exc.out} existed before this run; its partial files are left", file=sys.stderr)
+        return 130
+    print(result.summary())
     return 0
 
 

@@ -15,6 +15,7 @@ beside the run as ``config.json``.
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -26,7 +27,31 @@ from suspension.settings import SettingsError, check_choice, check_range, load_y
 ALGOS = ("sac", "td3", "ddpg", "ppo")
 
 
+_KINDS: dict[Any, tuple[tuple[type, ...], str]] = {
+    bool: ((bool,), "true or false"),
+    int: ((int,), "an integer"),
+    float: ((int, float), "a number"),
+    str: ((str,), "a string"),
+}
+
+
+def _check_types(obj: Any) -> None:
+    """Raise :class:`SettingsError` for a field whose YAML value has the wrong type (``5`` for a list, ...)."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value, hint = getattr(obj, f.name), hints[f.name]
+        if typing.get_origin(hint) is tuple:
+            if not isinstance(value, tuple):
+                raise SettingsError(f"{f.name}={value!r} is not valid: expected a list")
+            continue
+        kinds, what = _KINDS.get(hint, ((object,), ""))
+        # bool is an int in Python, never a number in a settings file.
+        if not isinstance(value, kinds) or (hint is not bool and isinstance(value, bool)):
+            raise SettingsError(f"{f.name}={value!r} is not valid: expected {what}")
+
+
 def _check_common(h: Any) -> None:
+    _check_types(h)
     check_range("learning rate", h.learning_rate, 1e-6, 1.0)
     check_range("gamma", h.gamma, 0.0, 1.0)
     check_range("batch size", h.batch_size, 1, 1_000_000)
@@ -70,6 +95,9 @@ class SacHyper:
     """Explore with gSDE instead of uniform random actions before ``learning_starts``."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.ent_coef, (int, float)) and not isinstance(self.ent_coef, bool):
+            # A bare number in the YAML (ent_coef: 0.1) means that fixed coefficient.
+            object.__setattr__(self, "ent_coef", str(self.ent_coef))
         _check_common(self)
         if self.actor_learning_rate:
             check_range("actor learning rate", self.actor_learning_rate, 1e-7, 1.0)
@@ -225,6 +253,7 @@ class TrainSettings:
     of the (cloned) behaviour instead of dragging the actor by its random initial estimates (off-policy only)."""
 
     def __post_init__(self) -> None:
+        _check_types(self)
         check_range("timesteps", self.timesteps, 1, 1_000_000_000)
         check_range("demo episodes", self.demo_episodes, 0, 10_000)
         check_range("bc steps", self.bc_steps, 0, 1_000_000)
@@ -247,6 +276,14 @@ class TrainSettings:
             check_range("eval height", h, 0.05, 0.45, unit="m")
 
 
+def _check_sections(run: Any, hyper: type[Any]) -> None:
+    """A section written as a scalar (``algo: 5``) is refused, not passed on unchecked."""
+    for name, cls in (("algo", hyper), ("env", EnvSettings), ("train", TrainSettings)):
+        value = getattr(run, name)
+        if not isinstance(value, cls):
+            raise SettingsError(f"{name}: expected a mapping of {cls.__name__} settings, got {value!r}")
+
+
 @dataclass(frozen=True)
 class SacRun:
     """A SAC run."""
@@ -257,6 +294,9 @@ class SacRun:
     """The task."""
     train: TrainSettings = field(default_factory=TrainSettings)
     """Run length, vectorisation, evaluation."""
+
+    def __post_init__(self) -> None:
+        _check_sections(self, SacHyper)
 
 
 @dataclass(frozen=True)
@@ -270,6 +310,9 @@ class Td3Run:
     train: TrainSettings = field(default_factory=TrainSettings)
     """Run length, vectorisation, evaluation."""
 
+    def __post_init__(self) -> None:
+        _check_sections(self, Td3Hyper)
+
 
 @dataclass(frozen=True)
 class DdpgRun:
@@ -282,6 +325,9 @@ class DdpgRun:
     train: TrainSettings = field(default_factory=TrainSettings)
     """Run length, vectorisation, evaluation."""
 
+    def __post_init__(self) -> None:
+        _check_sections(self, DdpgHyper)
+
 
 @dataclass(frozen=True)
 class PpoRun:
@@ -293,6 +339,9 @@ class PpoRun:
     """The task."""
     train: TrainSettings = field(default_factory=TrainSettings)
     """Run length, vectorisation, evaluation."""
+
+    def __post_init__(self) -> None:
+        _check_sections(self, PpoHyper)
 
 
 RunConfig = SacRun | Td3Run | DdpgRun | PpoRun

@@ -3,7 +3,12 @@
 * ``sac_training.png`` (SAC runs): actor loss and entropy coefficient against timesteps;
 * ``learning_curves.png``: mean episode reward and mean episode length against
   timesteps (a rolling mean over episodes), one line per run on shared axes,
-  so :func:`plot_compare` puts all four algorithms on one figure.
+  so :func:`plot_compare` puts all four algorithms on one figure; each run is
+  labelled by its algorithm and its directory's name, e.g. ``SAC (sac_scratch)``.
+
+A figure with nothing to draw (no finished episode; fewer than two loss rows,
+which a line plot shows as nothing) is not written: the functions return None
+and :func:`plot_run` says why.
 """
 
 from __future__ import annotations
@@ -38,34 +43,51 @@ def _rolling(y: np.ndarray, n: int = ROLLING) -> np.ndarray:
     return (c[1:] - c[np.arange(1, y.size + 1) - k]) / k
 
 
-def _algo_of(run: Path) -> str:
+def run_label(run: Path) -> str:
+    """A run's legend label: its algorithm and its directory's name, e.g. ``SAC (sac_scratch)``."""
+    name = run.resolve().name or str(run)
     cfg = run / "config.json"
-    if cfg.is_file():
-        return str(json.loads(cfg.read_text())["config"]["algo_name"])
-    return run.name
+    try:
+        algo = str(json.loads(cfg.read_text())["config"]["algo_name"]).upper()
+    except (OSError, ValueError, KeyError, TypeError):
+        return name
+    return f"{algo} ({name})"
 
 
-def plot_compare(runs: list[Path], out: Path) -> Path:
-    """Mean episode reward and length against timesteps for several runs on shared axes."""
+def _curves(run: Path) -> dict[str, list[str]]:
+    return _read(run / "curves.csv") if (run / "curves.csv").is_file() else {}
+
+
+def plot_compare(runs: list[Path], out: Path) -> Path | None:
+    """Mean episode reward and length against timesteps for several runs on shared axes.
+
+    Returns:
+        The figure's path, or None (nothing written) when no run has a finished episode.
+    """
+    data_of = {run: _curves(run) for run in runs}
+    if not any(data_of.values()):
+        return None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    labels = [run_label(run) for run in runs]
+    if len(set(labels)) < len(labels):
+        # Two directories of the same name (runs/a/sac, runs/b/sac): the full path tells them apart.
+        labels = [f"{lab.split(' (')[0]} ({run})" for lab, run in zip(labels, runs, strict=True)]
     fig, (ax_r, ax_l) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for run in runs:
-        data = _read(run / "curves.csv") if (run / "curves.csv").is_file() else {}
+    for run, label in zip(runs, labels, strict=True):
+        data = data_of[run]
         if not data:
             continue
         t = _floats(data["timesteps"])
-        label = _algo_of(run).upper()
         ax_r.plot(t, _rolling(_floats(data["reward"])), label=label)
         ax_l.plot(t, _rolling(_floats(data["length"])), label=label)
     ax_r.set_ylabel(f"episode reward (mean of {ROLLING})")
     ax_l.set_ylabel("episode length, steps")
     ax_l.set_xlabel("timesteps")
-    if ax_r.lines:
-        ax_r.legend()
+    ax_r.legend()
     ax_r.grid(alpha=0.3)
     ax_l.grid(alpha=0.3)
     fig.suptitle("StepTraversal-v0 learning curves")
@@ -85,7 +107,7 @@ def plot_sac(run: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     data = _read(run / "losses.csv") if (run / "losses.csv").is_file() else {}
-    if not data:
+    if _points(data, "actor_loss") < 2:
         return None
     t = _floats(data["timesteps"])
     fig, (ax_a, ax_e) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
@@ -105,11 +127,31 @@ def plot_sac(run: Path) -> Path | None:
     return path
 
 
-def plot_run(run: Path, algo: str) -> list[Path]:
-    """The figures of one run."""
-    paths = [plot_compare([run], run)]
+def _points(data: dict[str, list[str]], key: str) -> int:
+    return int(np.isfinite(_floats(data[key])).sum()) if data.get(key) else 0
+
+
+def plot_run(run: Path, algo: str) -> tuple[list[Path], list[str]]:
+    """The figures of one run.
+
+    Returns:
+        The figures written, and one line per figure not written saying why.
+    """
+    written: list[Path] = []
+    skipped: list[str] = []
+    p = plot_compare([run], run)
+    if p is not None:
+        written.append(p)
+    else:
+        skipped.append("learning_curves.png: curves.csv has no finished episode to draw")
     if algo == "sac":
         p = plot_sac(run)
         if p is not None:
-            paths.append(p)
-    return paths
+            written.append(p)
+        else:
+            n = _points(_read(run / "losses.csv") if (run / "losses.csv").is_file() else {}, "actor_loss")
+            skipped.append(
+                f"sac_training.png: losses.csv has {n} row(s) of actor loss, a curve needs 2 "
+                "(SAC logs its losses periodically once it trains, past learning_starts)"
+            )
+    return written, skipped

@@ -10,19 +10,24 @@ A run writes into its output directory:
 * ``evaluations.csv``: the periodic evaluation on held-out heights, run by the
   evaluation harness itself (default 3 m approach, the controller adapter);
 * ``best_model.zip`` (best evaluation: most heights crossed, then lowest worst
-  peak pitch) and ``final_model.zip``;
-* the PNG figures of :mod:`suspension.training.plots`.
+  peak pitch; never one made while the actor is frozen) and ``final_model.zip``;
+* the PNG figures of :mod:`suspension.training.plots` that have data to draw.
+
+The callbacks doing this live in :mod:`suspension.training.callbacks`. Each phase
+(demonstrations, cloning, training) says what it does and how long it took on
+stderr; :meth:`TrainResult.summary` says what was kept, and why there is no best
+model when there is none.
 """
 
 from __future__ import annotations
 
-import csv
 import json
-import math
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +43,15 @@ LOG_EVERY = 500
 
 def _make_env(env_kwargs: dict[str, Any]) -> Callable[[], Any]:
     def thunk() -> Any:
+        import multiprocessing
+        import signal
+
         import gymnasium as gym
+
+        if multiprocessing.parent_process() is not None:
+            # A subprocess env: Ctrl-C reaches the whole process group, and the main process
+            # closes the workers itself (a worker dying of it would print its own traceback).
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
         import suspension.envs  # noqa: F401 - registers the env in subprocesses
 
@@ -166,181 +179,279 @@ def eval_score(rows: list[dict[str, Any]]) -> float:
     return 100.0 * len(crossed) - worst
 
 
-def _callbacks(algo: str, cfg: Any, out: Path, total: int, demos: Any = None) -> Any:
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-    from tqdm import tqdm
+def build_callbacks(algo: str, cfg: Any, out: Path, model: Any, demos: Any = None) -> Any:
+    """The run's :class:`~suspension.training.callbacks.TrainingCallbacks`, in the order they act on each step.
 
-    class Recorder(BaseCallback):
-        """Episode curves, loss samples, periodic evaluation with best-model saving, progress bar."""
+    Args:
+        algo: The algorithm's name.
+        cfg: The resolved run configuration.
+        out: The run directory (exists).
+        model: The SB3 model to be trained (for the number of steps it will run).
+        demos: The demonstrations' buffer of interleaved cloning (None: no interleaved cloning).
+    """
+    from suspension.training.callbacks import (
+        ActorFreeze,
+        CurveLogger,
+        EveryTimesteps,
+        HarnessEval,
+        InterleavedCloning,
+        LossLogger,
+        ProgressBar,
+        TrainingCallbacks,
+        planned_timesteps,
+    )
 
-        def __init__(self) -> None:
-            super().__init__()
-            self.curves = (out / "curves.csv").open("w", newline="")
-            self.losses = (out / "losses.csv").open("w", newline="")
-            self.evals = (out / "evaluations.csv").open("w", newline="")
-            self.cw = csv.writer(self.curves)
-            self.lw = csv.writer(self.losses)
-            self.ew = csv.writer(self.evals)
-            self.cw.writerow(["timesteps", "wall_s", "reward", "length", "outcome", "peak_pitch_deg", "height"])
-            self.lw.writerow(["timesteps", "actor_loss", "critic_loss", "ent_coef", "policy_loss", "value_loss"])
-            self.ew.writerow(["timesteps", "wall_s", "score", "n_crossed", "worst_peak_pitch_deg", "heights_crossed"])
-            self.best = -math.inf
-            self.next_eval = cfg.train.eval_freq
-            self.next_log = LOG_EVERY
-            self.t0 = time.perf_counter()
-            self.bar = tqdm(total=total, desc=f"{algo} training", unit="step", file=sys.stderr, mininterval=2.0)
-            self.recent: list[bool] = []
-
-        def _on_rollout_end(self) -> None:
-            k = cfg.train.bc_interleave
-            if demos is None or not k or self.frozen:
-                return
-            if cfg.train.bc_decay_steps:
-                k = round(k * max(0.0, 1.0 - self.num_timesteps / cfg.train.bc_decay_steps))
-            if k > 0:
-                from suspension.training.demos import behaviour_clone
-
-                behaviour_clone(self.model, k, cfg.algo.batch_size, demos)
-
-        def _on_training_start(self) -> None:
-            self.frozen = cfg.train.actor_freeze_steps > 0 and hasattr(self.model, "actor") and algo != "ppo"
-            if self.frozen:
-                self.model.actor.requires_grad_(False)  # type: ignore[attr-defined]
-
-        def _on_step(self) -> bool:
-            n = self.num_timesteps
-            if self.frozen and n > cfg.train.actor_freeze_steps:
-                self.model.actor.requires_grad_(True)  # type: ignore[attr-defined]
-                self.frozen = False
-            for info in self.locals.get("infos", []):
-                ep = info.get("episode")
-                if ep is not None:
-                    self.cw.writerow(
-                        [
-                            n,
-                            round(time.perf_counter() - self.t0, 2),
-                            ep["r"],
-                            ep["l"],
-                            info.get("outcome", ""),
-                            info.get("peak_pitch_deg", ""),
-                            info.get("height", ""),
-                        ]
-                    )
-                    self.recent = ([*self.recent, info.get("outcome") == "crossed"])[-20:]
-            self.bar.update(n - self.bar.n)
-            if n >= self.next_log:
-                self.next_log += LOG_EVERY
-                self.log_losses()
-                if self.recent:
-                    self.bar.set_postfix(cross=f"{np.mean(self.recent):.2f}", best=f"{self.best:.1f}")
-            if n >= self.next_eval:
-                self.next_eval += cfg.train.eval_freq
-                self.evaluate()
-            return True
-
-        def log_losses(self) -> None:
-            v = self.model.logger.name_to_value
-            keys = ("actor_loss", "critic_loss", "ent_coef", "policy_gradient_loss", "value_loss")
-            if any(f"train/{k}" in v for k in keys):
-                self.lw.writerow([self.num_timesteps, *(v.get(f"train/{k}", "") for k in keys)])
-
-        def evaluate(self) -> None:
-            t = cfg.train
-            rows = evaluate_model(self.model, cfg, t.eval_heights, t.eval_seed, t.eval_episodes)
-            score = eval_score(rows)
-            crossed = [r for r in rows if r["crossed"]]
-            worst = max((r["peak_pitch_deg"] for r in crossed), default=float("nan"))
-            self.ew.writerow(
-                [
-                    self.num_timesteps,
-                    round(time.perf_counter() - self.t0, 2),
-                    round(score, 3),
-                    len(crossed),
-                    round(worst, 3),
-                    " ".join(f"{r['height']:.3f}" for r in crossed),
-                ]
-            )
-            self.evals.flush()
-            self.curves.flush()
-            self.losses.flush()
-            self.logger.record("eval/score", score)
-            self.logger.record("eval/n_crossed", len(crossed))
-            # While the actor is frozen the policy is the cloned demonstrator, not the learner's work:
-            # it is evaluated and logged, never kept as the best model.
-            if score > self.best and not getattr(self, "frozen", False):
-                self.best = score
-                self.model.save(out / "best_model.zip")
-                with (out / "best_model.json").open("w") as fh:
-                    json.dump(
-                        {
-                            "timesteps": self.num_timesteps,
-                            "wall_s": time.perf_counter() - self.t0,
-                            "score": score,
-                            "evaluation": rows,
-                            "config": config_dict(algo, cfg),
-                        },
-                        fh,
-                        indent=2,
-                    )
-
-        def _on_training_end(self) -> None:
-            self.log_losses()
-            self.bar.close()
-            for fh in (self.curves, self.losses, self.evals):
-                fh.close()
-
-    return CallbackList([Recorder()])
+    t = cfg.train
+    freeze = ActorFreeze(t.actor_freeze_steps) if algo != "ppo" and t.actor_freeze_steps > 0 else None
+    curves = CurveLogger(out / "curves.csv")
+    evaluation = HarnessEval(
+        out,
+        evaluate=lambda m: evaluate_model(m, cfg, t.eval_heights, t.eval_seed, t.eval_episodes),
+        score=eval_score,
+        meta={"config": config_dict(algo, cfg)},
+        freeze=freeze,
+    )
+    bar = ProgressBar(
+        planned_timesteps(model, t.timesteps), f"{algo} training", curves, evaluation, postfix_every=LOG_EVERY
+    )
+    chain: list[Any] = [
+        *([freeze] if freeze else []),
+        curves,
+        bar,
+        EveryTimesteps(LOG_EVERY, LossLogger(out / "losses.csv")),
+        EveryTimesteps(t.eval_freq, evaluation),
+    ]
+    if demos is not None and t.bc_interleave:
+        chain.append(InterleavedCloning(t.bc_interleave, cfg.algo.batch_size, demos, t.bc_decay_steps, freeze))
+    return TrainingCallbacks(chain, curves=curves, evaluation=evaluation, bar=bar)
 
 
-def train(algo: str, cfg: Any, out: Path, *, argv: list[str] | None = None) -> Path:
-    """Train ``algo`` with ``cfg`` into ``out``; return the path of the best model.
+@dataclass(frozen=True)
+class TrainResult:
+    """What a finished run produced, and why a best model is missing when it is."""
+
+    algo: str
+    """The algorithm trained."""
+    out: Path
+    """The run directory."""
+    steps: int
+    """Environment steps run (the requested ones rounded up to whole rollouts)."""
+    requested: int
+    """Environment steps requested (``train.timesteps``)."""
+    wall_s: float
+    """Seconds from the first demonstration to the saved final model."""
+    final_model: Path
+    """``final_model.zip``: the last policy."""
+    best_model: Path | None
+    """``best_model.zip``, the best periodic evaluation kept (None: none kept, see ``no_best_reason``)."""
+    best_score: float | None
+    """Score of the best model (:func:`eval_score`), None without one."""
+    best_timesteps: int | None
+    """Steps at which the best model was evaluated, None without one."""
+    evaluations: int
+    """Periodic evaluations run."""
+    final_evaluated: bool
+    """Whether the last periodic evaluation was of the final policy (at the last step)."""
+    no_best_reason: str
+    """Why there is no best model ("" when there is one)."""
+    episodes: int
+    """Training episodes finished (rows of ``curves.csv``)."""
+    figures: tuple[Path, ...]
+    """Figures written."""
+    figures_skipped: tuple[str, ...]
+    """Figures not written, each with the reason (no data to draw)."""
+
+    def __post_init__(self) -> None:
+        if self.steps < self.requested:
+            raise ValueError(f"steps={self.steps} is below the requested {self.requested}")
+        if (self.best_model is None) != bool(self.no_best_reason):
+            raise ValueError("a run has either a best model or a reason why not, never both or neither")
+        if self.best_model is not None and (self.best_score is None or self.best_timesteps is None):
+            raise ValueError("a best model needs its score and timesteps")
+        if self.evaluations < 0 or self.episodes < 0:
+            raise ValueError("counts are never negative")
+
+    def summary(self) -> str:
+        """A few readable lines: what ran, what was kept, where the files are."""
+        rounded = f" ({self.requested} requested, rounded up to whole rollouts)" if self.steps != self.requested else ""
+        lines = [
+            f"{self.algo} run in {self.out}: {self.steps} steps{rounded}, {self.episodes} episodes, "
+            f"{_count(self.evaluations, 'periodic evaluation')}, {self.wall_s:.1f} s"
+        ]
+        if self.best_model is not None:
+            lines.append(f"best model: {self.best_model} (score {self.best_score:.1f} at {self.best_timesteps} steps)")
+        else:
+            lines.append(f"best model: none ({self.no_best_reason})")
+        tested = "evaluated at the last step" if self.final_evaluated else "not evaluated"
+        lines.append(f"final model: {self.final_model} (the last policy, {tested})")
+        if self.figures:
+            lines.append(f"figures: {', '.join(p.name for p in self.figures)}")
+        lines.extend(f"not written: {why}" for why in self.figures_skipped)
+        lines.append(f"logs: {self.out} (config.json, curves.csv, losses.csv, evaluations.csv, tb/)")
+        return "\n".join(lines)
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Training was interrupted; ``removed`` is the directory the run had created and removed (None: kept)."""
+
+    def __init__(self, out: Path, removed: Path | None) -> None:
+        super().__init__(str(out))
+        self.out = out
+        self.removed = removed
+
+
+def _no_best_reason(evaluation: Any, steps: int, cfg: Any) -> str:
+    if evaluation.best_score is not None:
+        return ""
+    final = "final_model.zip is the last policy"
+    if evaluation.evaluations == 0:
+        return (
+            f"no periodic evaluation ran ({steps} steps < eval_freq {cfg.train.eval_freq}): "
+            f"no best_model.zip; {final}, not evaluated"
+        )
+    what = "the periodic evaluation" if evaluation.evaluations == 1 else f"all {evaluation.evaluations} evaluations"
+    return (
+        f"{what} ran while the actor was frozen "
+        f"(first {cfg.train.actor_freeze_steps} steps: the cloned demonstrator, never kept): no best_model.zip; {final}"
+    )
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _first_missing(path: Path) -> Path | None:
+    """The outermost component of ``path`` that does not exist yet (None: ``path`` exists)."""
+    path = path.absolute()
+    if path.exists():
+        return None
+    missing = path
+    while not missing.parent.exists():
+        missing = missing.parent
+    return missing
+
+
+def train(algo: str, cfg: Any, out: Path, *, argv: list[str] | None = None) -> TrainResult:
+    """Train ``algo`` with ``cfg`` into ``out``; say each phase on stderr.
+
+    An interrupt (``KeyboardInterrupt``) removes the directories the run created and raises
+    :class:`TrainingInterrupted`; a directory that existed before is left as it is.
 
     Args:
         algo: ``sac``, ``td3``, ``ddpg`` or ``ppo``.
         cfg: The resolved run configuration (see :mod:`suspension.training.config`).
-        out: Output directory (created).
+        out: Output directory (created, with its missing parents).
         argv: The command line, recorded in ``config.json``.
+
+    Returns:
+        What the run produced (:class:`TrainResult`).
     """
+    created = _first_missing(out)
+    try:
+        return _train(algo, cfg, out, argv)
+    except KeyboardInterrupt:
+        if created is not None and created.exists():
+            shutil.rmtree(created, ignore_errors=True)
+            raise TrainingInterrupted(out, created) from None
+        raise TrainingInterrupted(out, None) from None
+
+
+def _train(algo: str, cfg: Any, out: Path, argv: list[str] | None) -> TrainResult:
     import torch
 
+    from suspension.training.callbacks import planned_timesteps, rollout_steps
     from suspension.training.plots import plot_run
 
-    torch.set_num_threads(cfg.train.torch_threads)
-    os.environ.setdefault("OMP_NUM_THREADS", str(cfg.train.torch_threads))
+    t = cfg.train
+    torch.set_num_threads(t.torch_threads)
+    os.environ.setdefault("OMP_NUM_THREADS", str(t.torch_threads))
     out.mkdir(parents=True, exist_ok=True)
+    for stale in ("best_model.zip", "best_model.json"):
+        if (out / stale).is_file():
+            # A best model of an earlier run in this directory would pass for this run's.
+            (out / stale).unlink()
+            _say(f"removed {out / stale} of an earlier run in {out}")
     resolved: dict[str, Any] = {"command": argv, "config": config_dict(algo, cfg)}
     (out / "config.json").write_text(json.dumps(resolved, indent=2))
     env = make_vec_env(cfg)
+    callbacks: Any = None
     try:
         model = build_model(algo, cfg, env, out / "tb")
         t0 = time.perf_counter()
         demos: Any = None
-        if cfg.train.demo_episodes and algo != "ppo":
+        if t.demo_episodes and algo != "ppo":
             from suspension.training.demos import behaviour_clone, collect, demo_buffer
 
+            _say(f"demonstrations: {t.demo_episodes} {t.demo_controller} episodes into the replay buffer ...")
             buffers = [model.replay_buffer]
-            if cfg.train.bc_interleave:
+            if t.bc_interleave:
                 # Kept out of the model so that it is not saved in the policy zip.
-                demos = demo_buffer(model, 600 * cfg.train.demo_episodes)
+                demos = demo_buffer(model, 600 * t.demo_episodes)
                 buffers.append(demos)
-            resolved["demonstrations"] = collect(model, cfg, buffers)
-            if cfg.train.bc_steps:
-                resolved["demonstrations"]["bc_final_loss"] = behaviour_clone(
-                    model, cfg.train.bc_steps, cfg.algo.batch_size
-                )
-            resolved["demonstrations"]["wall_s"] = time.perf_counter() - t0
-            print(f"demonstrations: {resolved['demonstrations']}", file=sys.stderr, flush=True)
-        model.learn(
-            total_timesteps=cfg.train.timesteps,
-            callback=_callbacks(algo, cfg, out, cfg.train.timesteps, demos),
-            tb_log_name=algo,
-        )
+            stats: dict[str, Any] = dict(collect(model, cfg, buffers))
+            stats["collect_s"] = time.perf_counter() - t0
+            _say(
+                f"demonstrations: {int(stats['episodes'])} episodes, {int(stats['transitions'])} transitions, "
+                f"{int(stats['crossed'])} crossed, mean peak pitch {stats['mean_peak_pitch_deg']:.1f} deg "
+                f"in {stats['collect_s']:.1f} s"
+            )
+            if t.bc_steps:
+                _say(f"cloning: {t.bc_steps} behaviour-cloning steps of the actor on the demonstrations ...")
+                t1 = time.perf_counter()
+                stats["bc_final_loss"] = behaviour_clone(model, t.bc_steps, cfg.algo.batch_size)
+                stats["bc_s"] = time.perf_counter() - t1
+                _say(f"cloning: final loss {stats['bc_final_loss']:.5f} in {stats['bc_s']:.1f} s")
+            stats["wall_s"] = time.perf_counter() - t0
+            resolved["demonstrations"] = stats
+        steps = planned_timesteps(model, t.timesteps)
+        plan = [f"training: {algo}, {steps} steps"]
+        if steps != t.timesteps:
+            per_env = (rollout_steps(model) or 0) // t.n_envs
+            plan[0] += (
+                f" ({t.timesteps} requested, rounded up to whole rollouts of {per_env} steps x {t.n_envs} env(s))"
+            )
+        if t.eval_freq <= steps:
+            plan.append(f"evaluation every {t.eval_freq} steps")
+        else:
+            plan.append(f"no periodic evaluation (eval_freq {t.eval_freq} > {steps} steps)")
+        if t.actor_freeze_steps and algo != "ppo":
+            plan.append(f"actor frozen for the first {t.actor_freeze_steps} steps")
+        _say(", ".join(plan))
+        callbacks = build_callbacks(algo, cfg, out, model, demos)
+        t1 = time.perf_counter()
+        model.learn(total_timesteps=t.timesteps, callback=callbacks, tb_log_name=algo)
         wall = time.perf_counter() - t0
+        _say(f"training: {model.num_timesteps} steps in {time.perf_counter() - t1:.1f} s")
         model.save(out / "final_model.zip")
     finally:
+        if callbacks is not None:
+            callbacks.close()
         env.close()
     resolved["wall_s"] = wall
     (out / "config.json").write_text(json.dumps(resolved, indent=2))
-    plot_run(out, algo)
-    best = out / "best_model.zip"
-    return best if best.is_file() else out / "final_model.zip"
+    figures, skipped = plot_run(out, algo)
+    for why in skipped:
+        _say(f"not written: {why}")
+    ev = callbacks.evaluation
+    steps_run = int(model.num_timesteps)
+    return TrainResult(
+        algo=algo,
+        out=out,
+        steps=steps_run,
+        requested=t.timesteps,
+        wall_s=wall,
+        final_model=out / "final_model.zip",
+        best_model=out / "best_model.zip" if ev.best_score is not None else None,
+        best_score=ev.best_score,
+        best_timesteps=ev.best_timesteps,
+        evaluations=ev.evaluations,
+        final_evaluated=ev.last_timesteps == steps_run,
+        no_best_reason=_no_best_reason(ev, steps_run, cfg),
+        episodes=callbacks.curves.rows,
+        figures=tuple(figures),
+        figures_skipped=tuple(skipped),
+    )
