@@ -193,6 +193,29 @@ def test_every_timesteps_stays_on_its_grid() -> None:
     assert child.at == [1002, 2002, 3004]  # the first step at or past 1001, 2002, 3003
 
 
+def test_progress_bar_shows_best_only_once_a_model_is_kept() -> None:
+    import io
+    from types import SimpleNamespace
+
+    from suspension.training.callbacks import ProgressBar
+
+    curves = SimpleNamespace(crossing_rate=lambda: 0.25)
+    evaluation = SimpleNamespace(best_score=None)
+    model = SimpleNamespace(num_timesteps=0)
+    text = io.StringIO()
+    bar = ProgressBar(1000, "sac training", curves, evaluation, postfix_every=500, file=text)  # type: ignore[arg-type]
+    bar.init_callback(model)  # type: ignore[arg-type]
+    bar.on_training_start({}, {})
+    model.num_timesteps = 500
+    bar.on_step()
+    assert "cross=0.25" in text.getvalue() and "best" not in text.getvalue()
+    evaluation.best_score = 477.5
+    model.num_timesteps = 1000
+    bar.on_step()
+    bar.on_training_end()
+    assert "best=477.5" in text.getvalue() and "1000/1000" in text.getvalue() and "inf" not in text.getvalue()
+
+
 def test_sac_figure_is_written_only_with_data(tmp_path: Path) -> None:
     from suspension.training.plots import plot_sac
 
@@ -212,15 +235,29 @@ def _fake_run(path: Path, algo: str, rewards: list[float]) -> Path:
     return path
 
 
-def test_compare_labels_runs_apart_and_refuses_non_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_compare_labels_runs_apart_and_refuses_non_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     from suspension.training.plots import run_label
 
     a = _fake_run(tmp_path / "sac", "sac", [1.0, 2.0, 3.0])
     b = _fake_run(tmp_path / "sac_scratch", "sac", [0.0, 0.5, 1.0])
     assert [run_label(a), run_label(b)] == ["SAC (sac)", "SAC (sac_scratch)"]
+    from matplotlib.figure import Figure
+
+    legends: list[list[str]] = []
+    savefig = Figure.savefig
+
+    def spy(fig: Figure, *args: Any, **kwargs: Any) -> None:
+        legend = fig.axes[0].get_legend()
+        legends.append([t.get_text() for t in legend.get_texts()] if legend else [])
+        savefig(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
     figs = tmp_path / "figs"
     assert train_main(["--compare", str(a), str(b), "--out", str(figs)]) == 0
     assert (figs / "learning_curves.png").stat().st_size > 1000
+    assert legends == [["SAC (sac)", "SAC (sac_scratch)"]]  # the figure's own legend tells them apart
     not_a_run = tmp_path / "notes"
     not_a_run.mkdir()
     (not_a_run / "curves.csv").write_text("x\n")
