@@ -38,8 +38,14 @@ def check_writable(path: Path | str, *, directory: bool = True) -> None:
         directory: Whether ``path`` names a directory.
     """
     if str(path).strip() == "":
-        raise OutputError("the output path is empty: give a directory or file name")
-    p = Path(path).expanduser()
+        raise OutputError(f"{str(path)!r}: an empty path; give a directory or file name")
+    try:
+        _check(Path(path).expanduser(), directory)
+    except ValueError as exc:  # e.g. an embedded NUL byte
+        raise OutputError(f"{str(path)!r}: not a usable path: {exc}") from None
+
+
+def _check(p: Path, directory: bool) -> None:
     if p.exists():
         if directory and not p.is_dir():
             raise OutputError(f"{p} exists and is not a directory")
@@ -52,7 +58,11 @@ def check_writable(path: Path | str, *, directory: bool = True) -> None:
             raise OutputError(f"{p}: {target} is a file, so nothing can be created under it")
     if not os.access(target, os.W_OK | os.X_OK):
         raise OutputError(f"{p} is not writable: no write permission in {target}")
-    # Permission bits are not the whole story (read-only mounts, /proc): ask the file system.
+    name_max = os.pathconf(target, "PC_NAME_MAX")
+    for part in p.absolute().relative_to(target.absolute()).parts:
+        if len(os.fsencode(part)) > name_max:
+            raise OutputError(f"{p}: the name {part[:40]!r}... is longer than {name_max} bytes")
+    # Permission bits are not the whole story (root passes os.access even on /proc): ask the file system.
     try:
         fd, probe = tempfile.mkstemp(prefix=".probe.", dir=target)
     except OSError as exc:

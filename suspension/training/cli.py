@@ -19,12 +19,11 @@ created it, and exits with status 130.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from suspension.outputs import OutputError, check_writable
 from suspension.settings import SettingsError
 from suspension.training.config import ALGOS
 
@@ -58,35 +57,14 @@ def _parser() -> argparse.ArgumentParser:
 def check_writable_dir(raw: str, flag: str = "--out") -> Path:
     """``raw`` as a directory this process can create or write into, without creating it.
 
-    The nearest existing ancestor must be a directory we may write: ``os.access`` first, then
-    (``access`` says yes to everything for root, even on /proc) a probe directory made and
-    removed in it at once.
-
     Raises:
-        UsageError: naming the path and the reason.
+        UsageError: naming the flag, the path and the reason (:func:`suspension.outputs.check_writable`).
     """
-    if not raw.strip():
-        raise UsageError(f"{flag} {raw!r}: an empty path; give the directory to write into")
-    path = Path(raw)
     try:
-        anc = path.absolute()
-        while not anc.exists() and anc != anc.parent:
-            anc = anc.parent
-        if not anc.is_dir():
-            where = "it" if anc == path.absolute() else str(anc)
-            raise UsageError(f"{flag} {raw}: {where} is a file, not a directory")
-        if not os.access(anc, os.W_OK | os.X_OK):
-            raise UsageError(f"{flag} {raw}: {anc} is not writable")
-        name_max = os.pathconf(anc, "PC_NAME_MAX")
-        for part in path.absolute().relative_to(anc).parts:
-            if len(os.fsencode(part)) > name_max:
-                raise UsageError(f"{flag} {raw}: the name {part[:40]!r}... is longer than {name_max} bytes")
-        os.rmdir(tempfile.mkdtemp(prefix=".suspension-train-probe-", dir=anc))
-    except OSError as exc:
-        raise UsageError(f"{flag} {raw}: cannot write in {anc}: {exc.strerror or exc}") from None
-    except ValueError as exc:  # e.g. an embedded NUL byte
-        raise UsageError(f"{flag} {raw!r}: not a usable path: {exc}") from None
-    return path
+        check_writable(raw, directory=True)
+    except OutputError as exc:
+        raise UsageError(f"{flag} {exc}") from None
+    return Path(raw)
 
 
 def _load(args: argparse.Namespace) -> Any:
