@@ -32,10 +32,20 @@ a curve in the link-angle plane, and the pitch is interpolated linearly at each
 sign change between neighbouring reachable grid poses (marching squares). The
 grid's spacing sets the accuracy; :func:`brute_force_min_pitch` checks it with
 a plain search over link angles and pitch.
+
+Other mechanisms. :class:`Mechanism` changes the shipped geometry: the link
+limit, the control links scaled about their chassis hinges (``B' = A + k_l (B - A)``),
+the bogies scaled about their pivots (lengths ``k_b |BC|``, ``k_b |DC|``, wheels
+kept at their places on the rigid bogie), and the wheel radius. The middle axle
+is re-closed as the intersection of the circles ``|C - B'| = k_b |BC|`` and
+``|C - D'| = k_b |DC|`` on the rest pose's side of ``B'D'``; a geometry whose
+loop cannot close (the links put the bogie hinges beyond the bogies' reach, or
+the rest pose is singular) or whose wheels overlap is refused with the reason.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -44,7 +54,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.sim.kinematics import FiveBar, FiveBarGeometry
+from suspension.settings import SettingsError, check_range
+from suspension.sim.kinematics import DEFAULT_MIN_KNEE, FiveBar, FiveBarGeometry
 from suspension.sim.scene import WHEEL_RADIUS, asset_path
 
 Array = NDArray[np.float64]
@@ -56,6 +67,118 @@ DEFAULT_GRID = 181
 DEFAULT_PATH_POINTS = 24
 """Samples of each wheel's climbing path."""
 WHEEL_NAMES = ("front", "middle", "rear")
+PAPER_FLOOR_HEIGHTS = (0.25, 0.32, 0.35)
+"""Step heights the floor is shown for by default: the paper's range and a little beyond, m."""
+GRID_SPACING = 2.0 * LINK_LIMIT / (DEFAULT_GRID - 1)
+"""Link-angle grid spacing, rad: a wider link range gets more grid points, not coarser ones."""
+LINK_LIMIT_RANGE_DEG = (5.0, 90.0)
+LINK_SCALE_RANGE = (0.25, 3.0)
+BOGIE_SCALE_RANGE = (0.5, 2.0)
+WHEEL_RADIUS_RANGE = (0.05, 0.4)
+STEP_HEIGHT_RANGE = (0.0, 0.8)
+
+
+def _rot(v: Array, angle: float) -> Array:
+    """Rotate x-z vector ``v`` by ``angle`` counter-clockwise in the (x, z) plane."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """The five-bar's limits and proportions the floor is computed for (defaults: the shipped rover)."""
+
+    link_limit_deg: float = 37.0
+    """Control-link range, +/- deg from the rest pose."""
+    link_scale: float = 1.0
+    """Control-link length (chassis hinge to bogie hinge) as a multiple of the shipped 0.15 m."""
+    bogie_scale: float = 1.0
+    """Bogie lengths (pivot to middle axle and to the outer wheel) as a multiple of the shipped ones."""
+    wheel_radius: float = WHEEL_RADIUS
+    """Wheel radius, m."""
+
+    def __post_init__(self) -> None:
+        check_range("link_limit", self.link_limit_deg, *LINK_LIMIT_RANGE_DEG, unit="deg")
+        check_range("link_scale", self.link_scale, *LINK_SCALE_RANGE)
+        check_range("bogie_scale", self.bogie_scale, *BOGIE_SCALE_RANGE)
+        check_range("wheel_radius", self.wheel_radius, *WHEEL_RADIUS_RANGE, unit="m")
+
+    @property
+    def limit(self) -> float:
+        """The link limit, rad."""
+        return math.radians(self.link_limit_deg)
+
+    @property
+    def shipped(self) -> bool:
+        """Whether this is the shipped rover's geometry and link range."""
+        return self == Mechanism()
+
+    def geometry(self) -> FiveBarGeometry:
+        """One side's rest-pose geometry with the links and bogies scaled (see the module docstring).
+
+        Raises:
+            SettingsError: the loop cannot close or the wheels overlap.
+        """
+        return scaled_geometry(default_fivebar().geometry, self.link_scale, self.bogie_scale, self.wheel_radius)
+
+    def fivebar(self) -> FiveBar:
+        """The five-bar of :meth:`geometry` (the shipped one when nothing is scaled)."""
+        if self.link_scale == 1.0 and self.bogie_scale == 1.0:
+            return default_fivebar()
+        return FiveBar(self.geometry())
+
+    def grid_points(self) -> int:
+        """Link-angle grid points per axis at :data:`GRID_SPACING` (the shipped 181 at +/-37 deg)."""
+        return max(DEFAULT_GRID, math.ceil(2.0 * self.limit / GRID_SPACING - 1e-9) + 1)
+
+
+def scaled_geometry(base: FiveBarGeometry, link_scale: float, bogie_scale: float, radius: float) -> FiveBarGeometry:
+    """``base`` with its control links and bogies scaled, the middle axle re-closed.
+
+    Args:
+        base: The shipped rest pose.
+        link_scale: Control-link length factor.
+        bogie_scale: Bogie length factor.
+        radius: Wheel radius, m (for the overlap and ground checks).
+
+    Raises:
+        SettingsError: the geometry is not a working five-bar (the message says why).
+    """
+    A, B, C, D, E = (np.array(p) for p in (base.A, base.B, base.C, base.D, base.E))
+    F, R = np.array(base.F), np.array(base.R)
+    B2, D2 = A + link_scale * (B - A), E + link_scale * (D - E)
+    lf, lr = bogie_scale * float(np.linalg.norm(C - B)), bogie_scale * float(np.linalg.norm(C - D))
+    bd = D2 - B2
+    d = float(np.linalg.norm(bd))
+    what = f"link_scale={link_scale:g}, bogie_scale={bogie_scale:g}"
+    if not abs(lf - lr) < d < lf + lr:
+        raise SettingsError(
+            f"{what}: the five-bar cannot close: the links put the bogie hinges {d:.3f} m apart, beyond the "
+            f"bogies' reach ({lf:.3f} m and {lr:.3f} m meet only between {abs(lf - lr):.3f} and {lf + lr:.3f} m)"
+        )
+    a = (lf**2 - lr**2 + d**2) / (2 * d)
+    knee = math.sqrt(max(lf**2 - a**2, 0.0))
+    if knee < DEFAULT_MIN_KNEE:
+        raise SettingsError(
+            f"{what}: the five-bar's rest pose is singular: the middle axle is {knee:.3f} m from the line "
+            f"between the bogie hinges, less than the {DEFAULT_MIN_KNEE:g} m the reachable set needs"
+        )
+    u = bd / d
+    perp = np.array([-u[1], u[0]])
+    branch = math.copysign(1.0, float(np.dot(C - B, np.array([-(D - B)[1], (D - B)[0]]))))
+    C2 = B2 + a * u + branch * knee * perp
+    ang = lambda v: math.atan2(v[1], v[0])  # noqa: E731
+    F2 = B2 + bogie_scale * _rot(F - B, ang(C2 - B2) - ang(C - B))
+    R2 = D2 + bogie_scale * _rot(R - D, ang(C2 - D2) - ang(C - D))
+    for (n1, p1), (n2, p2) in (((0, F2), (1, C2)), ((1, C2), (2, R2))):
+        gap = float(np.linalg.norm(p1 - p2))
+        if gap < 2.0 * radius:
+            raise SettingsError(
+                f"{what}, wheel_radius={radius:g}: the {WHEEL_NAMES[n1]} and {WHEEL_NAMES[n2]} wheels overlap: "
+                f"their centres are {gap:.3f} m apart, less than a diameter ({2 * radius:.3f} m)"
+            )
+    t = lambda p: (float(p[0]), float(p[1]))  # noqa: E731
+    return FiveBarGeometry(A=base.A, B=t(B2), C=t(C2), D=t(D2), E=base.E, F=t(F2), R=t(R2))
 
 
 @dataclass(frozen=True)
@@ -111,17 +234,27 @@ def climb_path(height: float, n: int = DEFAULT_PATH_POINTS, radius: float = WHEE
 class FloorSolver:
     """Least-pitch search for one five-bar side over a grid of link angles."""
 
-    def __init__(self, fivebar: FiveBar | None = None, *, grid: int = DEFAULT_GRID, limit: float = LINK_LIMIT) -> None:
+    def __init__(
+        self,
+        fivebar: FiveBar | None = None,
+        *,
+        grid: int = DEFAULT_GRID,
+        limit: float = LINK_LIMIT,
+        radius: float = WHEEL_RADIUS,
+    ) -> None:
         """Precompute the grid poses.
 
         Args:
             fivebar: One side's kinematics (default: the shipped rover's).
             grid: Grid points per link-angle axis.
             limit: Link-angle limit, rad.
+            radius: Wheel radius, m.
         """
         if grid < 5:
             raise ValueError(f"grid={grid} is out of range: allowed 5 or more points per axis")
         self.fivebar = fivebar or default_fivebar()
+        self.radius = radius
+        self.limit = limit
         ang = np.linspace(-limit, limit, grid)
         self.theta_f, self.theta_r = np.meshgrid(ang, ang, indexing="ij")
         pose = self.fivebar.pose(self.theta_f, self.theta_r)
@@ -129,6 +262,20 @@ class FloorSolver:
         self.reachable = self.fivebar.reachable(self.theta_f, self.theta_r, limit) & np.all(
             np.isfinite(self.wheels), axis=(-1, -2)
         )
+        self._rel: dict[int, tuple[Array, ...]] = {}
+
+    def _relative(self, wheel: int) -> tuple[Array, ...]:
+        """Per climbing wheel, the point-independent arrays (computed once: most of the cost)."""
+        if wheel not in self._rel:
+            others = [k for k in range(3) if k != wheel]
+            ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
+            v_ref = self.wheels[..., ref, :] - self.wheels[..., wheel, :]
+            v_chk = self.wheels[..., chk, :] - self.wheels[..., wheel, :]
+            with np.errstate(invalid="ignore"):
+                rho = np.hypot(v_ref[..., 0], v_ref[..., 1])
+                alpha = np.arctan2(v_ref[..., 1], v_ref[..., 0])
+            self._rel[wheel] = (v_ref, v_chk, rho, alpha)
+        return self._rel[wheel]
 
     def min_pitch(self, wheel: int, point: tuple[float, float], height: float) -> FloorPoint:
         """Least |pitch| with ``wheel`` at ``point`` and the others on their surfaces.
@@ -138,24 +285,21 @@ class FloorSolver:
             point: The climbing wheel's centre ``(x, z)``, face at ``x = 0``.
             height: Step height, m.
         """
-        r = WHEEL_RADIUS
+        r = self.radius
         xw, zw = point
         others = [k for k in range(3) if k != wheel]
         # The farther wheel fixes the pitch (best conditioned), the nearer one is checked.
         ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
         target = {k: (height + r if k < wheel else r) for k in others}
-        v_ref = self.wheels[..., ref, :] - self.wheels[..., wheel, :]
-        v_chk = self.wheels[..., chk, :] - self.wheels[..., wheel, :]
-        rho = np.hypot(v_ref[..., 0], v_ref[..., 1])
-        alpha = np.arctan2(v_ref[..., 1], v_ref[..., 0])
-        ratio = (target[ref] - zw) / rho
-        ok = self.reachable & (np.abs(ratio) <= 1.0)
+        v_ref, v_chk, rho, alpha = self._relative(wheel)
+        with np.errstate(invalid="ignore"):
+            ratio = (target[ref] - zw) / rho
+            ok = self.reachable & (np.abs(ratio) <= 1.0)
         base = np.arcsin(np.clip(ratio, -1.0, 1.0))
         # Two branches of sin(theta + alpha) = ratio; keep the one nearer level.
-        cands = np.stack([base - alpha, math.pi - base - alpha])
-        cands = (cands + math.pi) % (2 * math.pi) - math.pi
-        pick = np.argmin(np.abs(cands), axis=0)
-        theta = np.take_along_axis(cands, pick[None], axis=0)[0]
+        c1 = (base - alpha + math.pi) % (2 * math.pi) - math.pi
+        c2 = (-base - alpha) % (2 * math.pi) - math.pi  # pi - base - alpha, wrapped
+        theta = np.where(np.abs(c2) < np.abs(c1), c2, c1)
         s, c = np.sin(theta), np.cos(theta)
         err = v_chk[..., 0] * s + v_chk[..., 1] * c - (target[chk] - zw)
         # The others must be on their own side of the face: ahead on top, behind on the ground.
@@ -192,8 +336,38 @@ class FloorSolver:
         """The least pitch along every wheel's climb of a step ``height`` m tall."""
         if height <= 0.0:
             return []
-        path = climb_path(height, path_points)
+        path = climb_path(height, path_points, self.radius)
         return [self.min_pitch(w, (float(p[0]), float(p[1])), height) for w in range(3) for p in path]
+
+
+@functools.lru_cache(maxsize=8)
+def _solver(mechanism: Mechanism, grid: int) -> FloorSolver:
+    return FloorSolver(mechanism.fivebar(), grid=grid, limit=mechanism.limit, radius=mechanism.wheel_radius)
+
+
+def floor_profile(
+    height: float, mechanism: Mechanism | None = None, *, path_points: int = DEFAULT_PATH_POINTS
+) -> list[FloorPoint]:
+    """The least pitch along every wheel's climb, for a step height and a mechanism.
+
+    Args:
+        height: Step height, m.
+        mechanism: The geometry and link range (default: the shipped rover).
+        path_points: Samples along each wheel's climbing path.
+
+    Raises:
+        SettingsError: the height is out of range or the mechanism is not a working five-bar.
+    """
+    mech = mechanism or Mechanism()
+    check_range("step_height", height, *STEP_HEIGHT_RANGE, unit="m")
+    solver = _solver(mech, mech.grid_points())
+    return solver.profile(height, path_points=path_points)
+
+
+def mechanism_floor(height: float, mechanism: Mechanism | None = None) -> FloorPoint | None:
+    """The binding point of :func:`floor_profile` (its largest least pitch; ``None`` on flat ground)."""
+    prof = floor_profile(height, mechanism)
+    return max(prof, key=lambda p: p.pitch_deg) if prof else None
 
 
 @functools.lru_cache(maxsize=64)
@@ -232,6 +406,49 @@ def floor_deg(scenario: object, *, grid: int = DEFAULT_GRID, path_points: int = 
     return _floor_for_height(round(height, 6), grid, path_points)
 
 
+def least_link_limit(
+    target_deg: float,
+    height: float,
+    mechanism: Mechanism | None = None,
+    *,
+    tol_deg: float = 0.25,
+    bounds: tuple[float, float] = LINK_LIMIT_RANGE_DEG,
+) -> float | None:
+    """The smallest link limit (deg) at which the floor is at most ``target_deg``, or ``None``.
+
+    The floor falls weakly as the link range grows (a wider range only adds
+    poses), so a bisection over the limit finds the threshold; ``None`` when
+    even the widest range (:data:`LINK_LIMIT_RANGE_DEG`) leaves the floor above
+    the target.
+
+    Args:
+        target_deg: The peak pitch to reach, deg.
+        height: Step height, m.
+        mechanism: Geometry (its link limit is the search's lower end if the target is met there).
+        tol_deg: Bisection tolerance on the limit, deg.
+        bounds: The link limits searched, deg (``None`` if the floor at the upper one is above the target).
+    """
+    check_range("target", target_deg, 0.0, 90.0, unit="deg")
+    mech = mechanism or Mechanism()
+
+    def at(limit: float) -> float:
+        fp = mechanism_floor(height, dataclasses.replace(mech, link_limit_deg=limit))
+        return fp.pitch_deg if fp else 0.0
+
+    lo, hi = bounds
+    if at(hi) > target_deg:
+        return None
+    if at(lo) <= target_deg:
+        return lo
+    while hi - lo > tol_deg:
+        mid = 0.5 * (lo + hi)
+        if at(mid) <= target_deg:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
 def brute_force_min_pitch(
     wheel: int,
     point: tuple[float, float],
@@ -242,6 +459,7 @@ def brute_force_min_pitch(
     pitch_grid: int = 801,
     tol: float = 0.004,
     limit: float = LINK_LIMIT,
+    radius: float = WHEEL_RADIUS,
 ) -> float:
     """Least |pitch| (deg) by plain search over link angles and pitch (for tests).
 
@@ -250,7 +468,7 @@ def brute_force_min_pitch(
     surfaces and on their side of the face.
     """
     fb = fivebar or default_fivebar()
-    r = WHEEL_RADIUS
+    r = radius
     ang = np.linspace(-limit, limit, grid)
     tf, tr = np.meshgrid(ang, ang, indexing="ij")
     wheels = fb.pose(tf, tr).wheels

@@ -1,0 +1,424 @@
+"""``suspension-eval floor``: the mechanism's limits on peak pitch, and where each controller loses to them.
+
+Examples::
+
+    suspension-eval floor                                   # 25, 32 and 35 cm on the shipped rover
+    suspension-eval floor --sweep link_limit=37:90:5 --target 10.73 --out floor/
+    suspension-eval floor --lifted --margin 0,0.02,0.05,0.1 --heights 0.32
+    suspension-eval floor --results results/ --out floor/   # a results directory's traces against the floor
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import math
+import sys
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from suspension.evaluation.floor import (
+    PAPER_FLOOR_HEIGHTS,
+    FloorPoint,
+    Mechanism,
+    least_link_limit,
+    mechanism_floor,
+)
+from suspension.settings import SettingsError, check_range
+
+SWEEP_PARAMS = {
+    "link_limit": "link_limit_deg",
+    "link_scale": "link_scale",
+    "bogie_scale": "bogie_scale",
+    "wheel_radius": "wheel_radius",
+    "step_height": "step_height",
+}
+"""``--sweep`` parameters and the :class:`Mechanism` field (or the step height) each sets."""
+FORMATS = ("table", "markdown", "json")
+JOBS_RANGE = (1, 64)
+MAX_SWEEP = 200
+
+# Units of the trace CSV headers (``<column>_<unit>``) and the factor back to the trace's own units.
+_UNITS = {"deg": math.pi / 180.0, "dps": math.pi / 180.0, "mm": 1e-3, "us": 1e-6}
+_NEEDED = ("t", "x", "z", "pitch_true", "link_fl", "link_rl")
+
+
+def _floats(text: str, name: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise SettingsError(f"--{name} {text!r}: expected numbers separated by commas") from None
+    if not vals:
+        raise SettingsError(f"--{name} {text!r}: no values")
+    return vals
+
+
+def parse_sweep(text: str) -> tuple[str, list[float]]:
+    """``PARAM=START:STOP:STEP`` (both ends included when on the step) or ``PARAM=a,b,c``."""
+    if "=" not in text:
+        raise SettingsError(f"--sweep {text!r}: expected PARAM=START:STOP:STEP or PARAM=a,b,c")
+    param, spec = (s.strip() for s in text.split("=", 1))
+    param = param.replace("-", "_")
+    if param not in SWEEP_PARAMS:
+        raise SettingsError(f"--sweep parameter {param!r} is not valid: choose one of {', '.join(SWEEP_PARAMS)}")
+    if ":" in spec:
+        parts = spec.split(":")
+        if len(parts) != 3:
+            raise SettingsError(f"--sweep {text!r}: a range is START:STOP:STEP")
+        try:
+            start, stop, step = (float(p) for p in parts)
+        except ValueError:
+            raise SettingsError(f"--sweep {text!r}: START, STOP and STEP must be numbers") from None
+        if not step > 0 or stop < start:
+            raise SettingsError(f"--sweep {text!r}: need STEP > 0 and STOP >= START")
+        n = math.floor((stop - start) / step + 1e-9) + 1
+        if n > MAX_SWEEP:
+            raise SettingsError(f"--sweep {text!r}: {n} values is more than {MAX_SWEEP}")
+        return param, [round(start + i * step, 10) for i in range(n)]
+    return param, _floats(spec, "sweep")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Cell:
+    value: float | None
+    height: float
+    mechanism: Mechanism
+
+
+def _compute(cell: _Cell) -> FloorPoint | None:
+    return mechanism_floor(cell.height, cell.mechanism)
+
+
+def _cells(args: argparse.Namespace) -> tuple[str | None, list[_Cell]]:
+    """Every (sweep value, height) cell, each mechanism validated (geometry included) before any search."""
+    heights = _floats(args.heights, "heights")
+    for h in heights:
+        check_range("step_height", h, 0.0, 0.8, unit="m")
+    base = Mechanism(
+        link_limit_deg=args.link_limit,
+        link_scale=args.link_scale,
+        bogie_scale=args.bogie_scale,
+        wheel_radius=args.wheel_radius,
+    )
+    base.geometry()
+    if not args.sweep:
+        return None, [_Cell(None, h, base) for h in heights]
+    param, values = parse_sweep(args.sweep)
+    cells = []
+    for v in values:
+        if param == "step_height":
+            check_range("step_height", v, 0.0, 0.8, unit="m")
+            cells.append(_Cell(v, v, base))
+            continue
+        try:
+            mech = dataclasses.replace(base, **{SWEEP_PARAMS[param]: v})
+            mech.geometry()
+        except SettingsError as exc:
+            raise SettingsError(f"--sweep {param}={v:g}: {exc}") from None
+        cells.extend(_Cell(v, h, mech) for h in heights)
+    return param, cells
+
+
+def read_trace_csv(path: Path) -> dict[str, np.ndarray]:
+    """A trace CSV (headers ``<column>_<unit>`` or bare columns) in the trace's own units (rad, m, s).
+
+    Raises:
+        SettingsError: a column the phase table needs is missing, or a value is not a number.
+    """
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise SettingsError(f"{path}: empty trace file")
+    header = rows[0]
+    out: dict[str, np.ndarray] = {}
+    for i, name in enumerate(header):
+        col, factor = name, 1.0
+        if name not in _NEEDED and "_" in name:
+            stem, unit = name.rsplit("_", 1)
+            if stem in _NEEDED:
+                col, factor = stem, _UNITS.get(unit, 1.0)
+        if col in _NEEDED:
+            try:
+                out[col] = np.array([float(r[i]) for r in rows[1:]]) * factor
+            except (ValueError, IndexError):
+                raise SettingsError(f"{path}: column {name!r} has a value that is not a number") from None
+    missing = [c for c in _NEEDED if c not in out]
+    if missing:
+        raise SettingsError(f"{path}: missing trace column(s) {', '.join(missing)}")
+    return out
+
+
+def read_results(directory: Path) -> tuple[float, float, dict[str, dict[str, np.ndarray]]]:
+    """Step height, face x and the traces (label ``controller seed N``) of a results directory.
+
+    Raises:
+        SettingsError: no results.json, not a five-bar step scenario, or no traces.
+    """
+    from suspension.sim.scene import front_axle_x
+
+    doc_path = directory / "results.json"
+    if not doc_path.is_file():
+        raise SettingsError(f"--results {directory}: no results.json there (write one with `run --out DIR`)")
+    try:
+        scenario = json.loads(doc_path.read_text())["scenario"]
+        kind, rover = scenario.get("scenario", "step"), scenario.get("rover", "fivebar")
+        height, approach = float(scenario["step_height"]), float(scenario["approach"])
+    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
+        raise SettingsError(f"{doc_path}: not a results document ({exc})") from None
+    if kind != "step" or rover != "fivebar" or height <= 0.0:
+        raise SettingsError(f"{doc_path}: the floor covers the five-bar on a step up, not {rover} on {kind}")
+    traces = {}
+    for p in sorted((directory / "traces").glob("*_seed*.csv")):
+        name, seed = p.stem.rsplit("_seed", 1)
+        traces[f"{name} seed {seed}"] = read_trace_csv(p)
+    if not traces:
+        raise SettingsError(f"--results {directory}: no traces/<controller>_seed<N>.csv files")
+    return height, front_axle_x() + approach, traces
+
+
+def _clean(x: Any) -> Any:
+    """JSON-safe: non-finite floats become null."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    return x
+
+
+def _fmt(x: float, digits: int = 2) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]], markdown: bool) -> str:
+    if markdown:
+        lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+    widths = [max(len(str(c)) for c in col) for col in zip(header, *rows, strict=False)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    return "\n".join([fmt.format(*header), *(fmt.format(*r) for r in rows)])
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``floor`` subcommand to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser(
+        "floor",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        help="the mechanism's floor on peak pitch, and where each controller loses to it",
+        description=(
+            "The quasi-static floor on peak chassis pitch over a step: the least peak pitch any controller "
+            "that keeps every wheel on its surface can reach, for the shipped five-bar or a changed one "
+            "(link range, link and bogie lengths, wheel radius); the link range a target pitch needs; the "
+            "floor when one wheel per side may lift (static stability with a margin); and, from a results "
+            "directory, each controller's pitch against the floor phase by phase."
+        ),
+        epilog=(
+            "examples:\n"
+            "  suspension-eval floor --sweep link_limit=37:90:5 --target 10.73 --out floor/\n"
+            "  suspension-eval floor --lifted --margin 0,0.02,0.05,0.1 --heights 0.32\n"
+            "  suspension-eval floor --results results/ --out floor/"
+        ),
+    )
+    p.add_argument("--heights", default=",".join(f"{h:g}" for h in PAPER_FLOOR_HEIGHTS), help="step heights, m")
+    p.add_argument("--link-limit", type=float, default=37.0, metavar="DEG", help="control-link range, +/- deg")
+    p.add_argument("--link-scale", type=float, default=1.0, metavar="K", help="control-link length factor")
+    p.add_argument("--bogie-scale", type=float, default=1.0, metavar="K", help="bogie length factor")
+    p.add_argument("--wheel-radius", type=float, default=0.15, metavar="M", help="wheel radius, m")
+    p.add_argument(
+        "--sweep",
+        metavar="PARAM=START:STOP:STEP",
+        help=f"sweep one of {', '.join(SWEEP_PARAMS)} (PARAM=a,b,c lists values)",
+    )
+    p.add_argument("--target", type=float, metavar="DEG", help="report the least link range reaching this floor")
+    p.add_argument("--lifted", action="store_true", help="also the lifted-wheel floor (one wheel per side may lift)")
+    p.add_argument("--margin", default="0,0.02,0.05,0.1", metavar="M,...", help="stability margins for --lifted, m")
+    p.add_argument("--payload-kg", type=float, default=0.0, metavar="KG", help="payload for --lifted's centre of mass")
+    p.add_argument("--results", type=Path, metavar="DIR", help="a `run --out` directory: its traces against the floor")
+    p.add_argument("--format", default="table", help=f"stdout format: {', '.join(FORMATS)}")
+    p.add_argument("--jobs", type=int, default=1, help="parallel processes for sweeps and margins")
+    p.add_argument("--out", type=Path, metavar="DIR", help="write floor.md (and floor.png, phases.png) here")
+    p.set_defaults(func=run)
+    return p
+
+
+def _map(fn: Any, items: list[Any], jobs: int) -> list[Any]:
+    if jobs <= 1 or len(items) <= 1:
+        return [fn(i) for i in items]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(items))) as pool:
+        return list(pool.map(fn, items))
+
+
+def _lifted(args: tuple[float, float, Mechanism, float]) -> Any:
+    from suspension.evaluation.floor_lifted import lifted_floor
+
+    h, m, mech, payload = args
+    return lifted_floor(h, m, mech, payload_kg=payload)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``floor`` subcommand (errors raise :class:`SettingsError`)."""
+    from suspension.settings import check_choice
+
+    check_choice("format", args.format, FORMATS)
+    check_range("jobs", args.jobs, *JOBS_RANGE)
+    if args.target is not None:
+        check_range("target", args.target, 0.0, 90.0, unit="deg")
+    margins = _floats(args.margin, "margin")
+    for m in margins:
+        check_range("margin", m, 0.0, 0.3, unit="m")
+    check_range("payload", args.payload_kg, 0.0, 30.0, unit="kg")
+    param, cells = _cells(args)
+    results_in = read_results(args.results) if args.results else None
+
+    # ---- compute everything before writing anything
+    points = _map(_compute, cells, args.jobs)
+    md = args.format == "markdown" or args.out is not None
+    doc: dict[str, Any] = {"floor": [], "target": [], "lifted": [], "phases": []}
+    sections: list[tuple[str, str]] = []
+    header = [*([param] if param else []), "height m", "floor deg", "binding wheel", "x m", "z m", "links deg"]
+    rows = []
+    for cell, fp in zip(cells, points, strict=True):
+        row = [] if param is None else [f"{cell.value:g}"]
+        if fp is None:
+            row += [f"{cell.height:g}", "0.00", "-", "-", "-", "-"]
+        elif not math.isfinite(fp.pitch_deg):
+            row += [f"{cell.height:g}", "none fits", fp.wheel, _fmt(fp.x, 3), _fmt(fp.z, 3), "-"]
+        else:
+            links = f"{math.degrees(fp.theta_front):.1f}/{math.degrees(fp.theta_rear):.1f}"
+            row += [f"{cell.height:g}", _fmt(fp.pitch_deg), fp.wheel, _fmt(fp.x, 3), _fmt(fp.z, 3), links]
+        rows.append(row)
+        doc["floor"].append(
+            {
+                "param": param,
+                "value": cell.value,
+                "height_m": cell.height,
+                "mechanism": dataclasses.asdict(cell.mechanism),
+                "floor_deg": fp.pitch_deg if fp else 0.0,
+                "binding": dataclasses.asdict(fp) if fp else None,
+            }
+        )
+    mech0 = cells[0].mechanism
+    caption = (
+        f"link limit +/-{mech0.link_limit_deg:g} deg, link scale {mech0.link_scale:g}, "
+        f"bogie scale {mech0.bogie_scale:g}, wheel radius {mech0.wheel_radius:g} m"
+        + (f" ({param} swept)" if param else "")
+    )
+    sections.append((f"Floor on peak pitch ({caption})", _table(header, rows, md)))
+
+    heights = sorted({c.height for c in cells}) if param != "step_height" else [c.height for c in cells]
+    if args.target is not None:
+        trows = []
+        for h in heights:
+            need = least_link_limit(args.target, h, mech0)
+            doc["target"].append({"height_m": h, "target_deg": args.target, "least_link_limit_deg": need})
+            trows.append([f"{h:g}", f"{args.target:g}", "beyond +/-90" if need is None else f"+/-{need:.1f}"])
+        sections.append(
+            (
+                f"Least link range for a floor of {args.target:g} deg (other settings as above, 0.25 deg bisection)",
+                _table(["height m", "target deg", "least link limit deg"], trows, md),
+            )
+        )
+
+    if args.lifted:
+        jobs = [(h, m, mech0, args.payload_kg) for h in heights if h > 0 for m in margins]
+        lifted = _map(_lifted, jobs, args.jobs)
+        lrows = []
+        for (h, m, _, _), lf in zip(jobs, lifted, strict=True):
+            b = lf.binding
+            verdict = "lifting lowers it" if lf.lifted_deg < lf.grounded_deg - 0.01 else "no lower"
+            lrows.append(
+                [
+                    f"{h:g}",
+                    f"{m * 100:g}",
+                    _fmt(lf.grounded_deg),
+                    _fmt(lf.lifted_deg),
+                    verdict,
+                    "-" if b is None else f"{b.wheel} {b.part} (x {b.x:.3f}, z {b.z:.3f}): {b.pose}",
+                ]
+            )
+            doc["lifted"].append(dataclasses.asdict(lf))
+        sections.append(
+            (
+                f"Lifted-wheel floor (one wheel per side may lift; payload {args.payload_kg:g} kg)",
+                _table(
+                    ["height m", "margin cm", "grounded+stable deg", "lifted deg", "verdict", "binds at"], lrows, md
+                ),
+            )
+        )
+
+    figures: dict[str, bytes] = {}
+    if results_in is not None:
+        from suspension.evaluation.floor_phases import phase_table
+
+        height, face_x, traces = results_in
+        prows = []
+        for label, tr in traces.items():
+            for r in phase_table(tr, face_x, height, mech0):
+                prows.append(
+                    [
+                        label,
+                        r.phase,
+                        _fmt(r.peak_pitch_deg),
+                        _fmt(r.floor_deg),
+                        _fmt(r.gap_deg),
+                        _fmt(r.peak_x, 3),
+                    ]
+                )
+                doc["phases"].append({"trace": label, **dataclasses.asdict(r)})
+        sections.append(
+            (
+                f"Where each controller loses to the floor ({args.results}, {height * 100:g} cm step)",
+                _table(["trace", "phase", "peak deg", "floor deg", "gap deg", "wheel x m at peak"], prows, md),
+            )
+        )
+        if args.out is not None:
+            from suspension.evaluation.floor_plots import phases_png
+
+            figures["phases.png"] = phases_png(traces, face_x, height, mech0)
+    if args.out is not None and param == "link_limit":
+        from suspension.evaluation.floor_plots import floor_vs_link_png
+
+        curves: dict[float, list[tuple[float, float]]] = {}
+        for cell, fp in zip(cells, points, strict=True):
+            curves.setdefault(cell.height, []).append((float(cell.value or 0.0), fp.pitch_deg if fp else 0.0))
+        figures["floor.png"] = floor_vs_link_png(curves, args.target)
+
+    # ---- output
+    if args.format == "json":
+        print(json.dumps(_clean(doc), indent=2, allow_nan=False))
+    else:
+        for title, body in sections:
+            print(f"## {title}\n\n{body}\n" if md else f"{title}\n{body}\n")
+    if args.out is not None:
+        from suspension.evaluation.report import atomic_write
+
+        text = "\n".join(f"## {t}\n\n{b}\n" for t, b in sections)
+        atomic_write(args.out / "floor.md", text)
+        for name, data in figures.items():
+            atomic_write(args.out / name, data)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Standalone entry point with just this subcommand (``suspension-eval floor ...``)."""
+    parser = argparse.ArgumentParser(prog="suspension-eval")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (SettingsError, ValueError) as exc:
+        print(f"suspension-eval floor: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
