@@ -303,12 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_floor(sub: Any) -> None:
-    """The ``floor`` subcommand, when its module is present."""
-    try:
-        from suspension.evaluation import floor_cmd  # type: ignore[attr-defined]
-    except ImportError:
-        return
-    floor_cmd.add_parser(sub)
+    """The ``floor`` subcommand (its flags and its run live in :mod:`suspension.evaluation.floor_cmd`)."""
+    from suspension.evaluation.floor_cmd import add_parser
+
+    add_parser(sub)
 
 
 # ----------------------------------------------------------------------------- validation
@@ -673,12 +671,13 @@ def _view(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------- entry point
 def _with_default_subcommand(argv: list[str]) -> list[str]:
+    if argv and argv[0] in (*SUBCOMMANDS, "-h", "--help"):
+        return argv
+    # A run invocation: the former single parser's mode flags are subcommands now.
     for flag, replacement in LEGACY_FLAGS.items():
         if any(a == flag or a.startswith(flag + "=") for a in argv):
             raise CliError(f"{flag} is now a subcommand: use `{replacement}` (see suspension-eval --help)")
-    if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help")):
-        return ["run", *argv]
-    return argv
+    return ["run", *argv]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
