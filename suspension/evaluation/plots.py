@@ -1,7 +1,21 @@
-"""Plots in the paper's style: pitch, forward speed and link angles against time.
+"""Plots in the paper's style: pitch, forward speed and link angles over a traversal.
 
-Each figure shows the first episode of every controller on one set of axes,
-so passive and active runs compare at a glance. matplotlib is imported here
+Every episode of every controller is shown. Episodes are put on a common time
+axis, the time since the front wheels reached the (first) face,
+
+    tau = t - t_face,    t_face = first t with x_front_axle >= x_face - r_wheel,
+
+so seeds whose run-up took a few control steps longer line up at the moment
+that matters; on terrain without a face (rough ground), or when an episode
+never reached it, ``tau`` is the time since the start. Time rather than axle
+position, so that a stall shows as a long flat line instead of a point. Per
+controller, over the span where all its episodes are still running, a bold
+line is the mean over seeds and the shade their min-max range; beyond it
+each episode continues as a thin line. Failed episodes are drawn in full as
+thin lines, each ending in a red marker for its outcome.
+
+The ``*_figure`` functions return the matplotlib Figure (for tests and
+notebooks); the ``*_png`` functions encode it. matplotlib is imported here
 only, with the non-interactive Agg backend.
 """
 
@@ -9,20 +23,66 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
-from suspension.evaluation.harness import ControllerResult
+from suspension.controllers.base import LINK_LIMIT
+from suspension.evaluation.harness import ControllerResult, Episode
 from suspension.evaluation.metrics import PITCH_LIMIT_DEG
 from suspension.evaluation.scenario import Scenario
+from suspension.sim.scene import WHEEL_RADIUS, front_axle_x
+
+Array = np.ndarray
+
+LINK_LIMIT_DEG = math.degrees(LINK_LIMIT)
+"""The control links' joint range about the rest pose, deg (rover.xml: range -37 37)."""
+
+FAIL_COLOR = "red"
+FAIL_MARKERS = {"stalled": "x", "timeout": "x", "failed": "x", "flipped": "v", "overturned": "s"}
+"""Marker at the end of a failed episode, by outcome."""
+
+RUN_UP_SHOWN = 1.0
+"""Seconds of the flat run-up shown before the face (the rest is level driving)."""
+
+LEGEND_KEY = (
+    "solid: mean of the crossed seeds, shade: their min-max,\n"
+    "thin: a crossed seed beyond the shortest; dashed: a failed seed"
+)
+"""How to read the per-controller lines (the legend's title)."""
+
+LINK_SIGN = (
+    "Sign: + turns a link about +y (the rover's left), swinging its lower end rearward; "
+    "with the other link at rest,\n+ on a front link lifts the front wheel towards the chassis, "
+    "+ on a rear link lifts the middle wheel and lowers the front."
+)
+"""The link-angle sign convention (rover.xml hinge axes; checked against suspension.sim.kinematics in the tests)."""
 
 
-def _png(fig: plt.Figure) -> bytes:
+def outcome(metrics: Mapping[str, Any]) -> str:
+    """An episode's outcome: ``metrics["outcome"]`` when recorded, else derived from the flags."""
+    got = metrics.get("outcome")
+    if got is not None:
+        return str(got)
+    if metrics["success"]:
+        return "crossed"
+    if metrics.get("flipped"):
+        return "flipped"
+    if metrics.get("overturned"):
+        return "overturned"
+    return "failed"
+
+
+def _png(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
@@ -30,57 +90,287 @@ def _png(fig: plt.Figure) -> bytes:
 
 
 def _title(scenario: Scenario) -> str:
-    return f"{scenario.step_height * 100:.0f} cm step at {scenario.speed:.2f} m/s, IMU {scenario.imu_noise}"
+    rover = "" if scenario.rover == "fivebar" else f", {scenario.rover}"
+    return (
+        f"{scenario.scenario} {scenario.step_height * 100:.0f} cm at {scenario.speed:.2f} m/s, "
+        f"friction {scenario.friction:g}, IMU {scenario.imu_noise}{rover}"
+    )
 
 
-def pitch_png(results: Sequence[ControllerResult], scenario: Scenario) -> bytes:
-    """Chassis pitch (truth) against time, a line per controller."""
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for r in results:
-        tr = r.episodes[0].trace
-        peak = r.episodes[0].metrics["peak_pitch_deg"]
-        ax.plot(tr["t"], np.degrees(tr["pitch_true"]), label=f"{r.controller} (peak {peak:.1f} deg)")
-    for lim in (PITCH_LIMIT_DEG, -PITCH_LIMIT_DEG):
-        ax.axhline(lim, color="grey", lw=0.8, ls=":")
-    ax.set(xlabel="time (s)", ylabel="pitch (deg, nose up +)", title=f"Chassis pitch: {_title(scenario)}")
+def _seeds(results: Sequence[ControllerResult]) -> str:
+    seeds = sorted({e.seed for r in results for e in r.episodes})
+    if not seeds:
+        return "no seeds"
+    if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 1:
+        return f"seeds {seeds[0]}-{seeds[-1]}"
+    return "seed " + ", ".join(map(str, seeds)) if len(seeds) == 1 else "seeds " + ", ".join(map(str, seeds))
+
+
+def face_index(ep: Episode, scenario: Scenario) -> int | None:
+    """Trace index at which the front wheels reached the first face (``None``: no face, or never reached)."""
+    faces = scenario.terrain(ep.seed).faces(front_axle_x())
+    if not faces:
+        return None
+    hit = np.flatnonzero(ep.trace["front_axle_x"] >= faces[0].x - WHEEL_RADIUS)
+    return int(hit[0]) if len(hit) else None
+
+
+@dataclass(frozen=True)
+class _Axis:
+    """The common time axis of a figure."""
+
+    origin: dict[int, int]
+    """Per episode (``id``), the trace index taken as time zero."""
+    label: str
+    """The x-axis label."""
+    face: bool
+    """Whether zero is the face contact (else the start)."""
+
+    def x(self, ep: Episode) -> Array:
+        t = ep.trace["t"]
+        return np.asarray(t - t[self.origin[id(ep)]])
+
+
+def _axis(results: Sequence[ControllerResult], scenario: Scenario) -> _Axis:
+    eps = [e for r in results for e in r.episodes]
+    idx = {id(e): face_index(e, scenario) for e in eps}
+    reached = {k: i for k, i in idx.items() if i is not None}
+    if eps and len(reached) == len(idx):
+        return _Axis(reached, "time since the front wheels reached the face (s)", True)
+    return _Axis({id(e): 0 for e in eps}, "time since the start (s)", False)
+
+
+def _controller_label(r: ControllerResult, metric: str, name: str, unit: str, fmt: str = ".1f") -> str:
+    n = len(r.episodes)
+    ok = sum(outcome(e.metrics) == "crossed" for e in r.episodes)
+    vals = np.array([float(e.metrics[metric]) for e in r.episodes], dtype=float)
+    vals = vals[np.isfinite(vals)]
+    seeds = f"{n} seed" + ("s" if n != 1 else "")
+    head = f"{r.controller}, {seeds}: {ok}/{n} crossed"
+    if not len(vals):
+        return head
+    if len(vals) == 1 or vals.min() == vals.max():
+        return f"{head}, {name} {vals.mean():{fmt}} {unit}"
+    return f"{head}, {name} {vals.mean():{fmt}} {unit} (range {vals.min():{fmt}} to {vals.max():{fmt}})"
+
+
+def _draw_episodes(ax: Any, r: ControllerResult, axis: _Axis, y_of: Any, color: str, label: str) -> list[Episode]:
+    """One controller: mean and min-max shade of its crossed episodes, each failed one dashed.
+
+    Returns the failed episodes (their ends carry a red marker).
+    """
+    failed = [e for e in r.episodes if outcome(e.metrics) != "crossed"]
+    good = [e for e in r.episodes if outcome(e.metrics) == "crossed"]
+    labelled = False
+    if good:
+        ys = [np.asarray(y_of(e), dtype=float) for e in good]
+        k = [axis.origin[id(e)] for e in good]
+        lo_j = max(-ki for ki in k)
+        hi_j = min(len(y) - 1 - ki for y, ki in zip(ys, k, strict=True))
+        xc = axis.x(good[0])[k[0] + lo_j : k[0] + hi_j + 1]
+        stack = np.stack([y[ki + lo_j : ki + hi_j + 1] for y, ki in zip(ys, k, strict=True)])
+        ax.plot(xc, stack.mean(axis=0), color=color, lw=1.8, label=label)
+        labelled = True
+        if len(good) > 1:
+            ax.fill_between(xc, stack.min(axis=0), stack.max(axis=0), color=color, alpha=0.22, lw=0)
+        for e, y, ki in zip(good, ys, k, strict=True):
+            if ki + hi_j < len(y) - 1:  # a seed that ran longer than the shortest
+                ax.plot(axis.x(e)[ki + hi_j :], y[ki + hi_j :], color=color, lw=0.8, alpha=0.8)
+    for e in failed:
+        x, y = axis.x(e), np.asarray(y_of(e), dtype=float)
+        ax.plot(x, y, color=color, lw=1.0, ls="--", label=None if labelled else label)
+        labelled = True
+        mk = FAIL_MARKERS.get(outcome(e.metrics), "x")
+        ax.plot([x[-1]], [y[-1]], ls="none", marker=mk, ms=9, mew=2.2, color=FAIL_COLOR, mfc="none", zorder=5)
+    return failed
+
+
+def _failure_handles(failed: Sequence[Episode], what: str = "end of a failed episode (dashed)") -> list[Line2D]:
+    counts = Counter(outcome(e.metrics) for e in failed)
+    return [
+        Line2D(
+            [],
+            [],
+            ls="none",
+            marker=FAIL_MARKERS.get(name, "x"),
+            ms=9,
+            mew=2.2,
+            color=FAIL_COLOR,
+            mfc="none",
+            label=f"{what}: {name} x{n}",
+        )
+        for name, n in sorted(counts.items())
+    ]
+
+
+def _finish(fig: Figure, ax: Any, axis: _Axis, extra: list[Any], title: str) -> None:
+    if axis.face:
+        ax.axvline(0.0, color="0.4", lw=0.8, ls="-.", label="front wheels reach the face")
+        ax.set_xlim(left=-RUN_UP_SHOWN)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8)
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(
+        handles=handles + extra,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=8,
+        title=LEGEND_KEY,
+        title_fontsize=7.5,
+        alignment="left",
+    )
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel(axis.label)
     fig.tight_layout()
-    return _png(fig)
+
+
+def _colors(results: Sequence[ControllerResult]) -> list[str]:
+    cycle = [c for c in plt.rcParams["axes.prop_cycle"].by_key()["color"] if c != "#d62728"]  # red marks failure
+    return [cycle[i % len(cycle)] for i in range(len(results))]
+
+
+def pitch_figure(results: Sequence[ControllerResult], scenario: Scenario, *, floor_deg: float | None = None) -> Figure:
+    """Chassis pitch (ground truth) of every episode, with the paper's limit and the floor.
+
+    Args:
+        results: One result per controller, each with at least one episode.
+        scenario: The scenario they ran.
+        floor_deg: The quasi-static floor on peak |pitch|, deg, drawn at +/- when given.
+    """
+    fig, ax = plt.subplots(figsize=(11.5, 4.8))
+    axis = _axis(results, scenario)
+    failed: list[Episode] = []
+    for r, color in zip(results, _colors(results), strict=True):
+        label = _controller_label(r, "peak_pitch_deg", "peak |pitch|", "deg")
+        failed += _draw_episodes(ax, r, axis, lambda e: np.degrees(e.trace["pitch_true"]), color, label)
+    for sign in (1, -1):
+        ax.axhline(
+            sign * PITCH_LIMIT_DEG,
+            color="0.25",
+            lw=1.0,
+            ls=":",
+            label=f"paper's limit +/-{PITCH_LIMIT_DEG:g} deg" if sign > 0 else None,
+        )
+    if floor_deg is not None:
+        for sign in (1, -1):
+            ax.axhline(
+                sign * floor_deg,
+                color="purple",
+                lw=1.0,
+                ls=(0, (6, 3)),
+                label=f"quasi-static floor +/-{floor_deg:.1f} deg" if sign > 0 else None,
+            )
+    ax.axhline(0.0, color="black", lw=0.5)
+    ax.set_ylabel("chassis pitch (deg, nose up +)")
+    _finish(fig, ax, axis, _failure_handles(failed), f"Chassis pitch, {_seeds(results)}: {_title(scenario)}")
+    return fig
+
+
+def pitch_png(results: Sequence[ControllerResult], scenario: Scenario, *, floor_deg: float | None = None) -> bytes:
+    """:func:`pitch_figure` as PNG bytes."""
+    return _png(pitch_figure(results, scenario, floor_deg=floor_deg))
+
+
+def speed_figure(results: Sequence[ControllerResult], scenario: Scenario) -> Figure:
+    """Forward chassis speed of every episode against the commanded speed."""
+    fig, ax = plt.subplots(figsize=(11.5, 4.8))
+    axis = _axis(results, scenario)
+    failed: list[Episode] = []
+    for r, color in zip(results, _colors(results), strict=True):
+        label = _controller_label(r, "speed_min_ms", "min traversal speed", "m/s", ".2f")
+        failed += _draw_episodes(ax, r, axis, lambda e: e.trace["speed"], color, label)
+    ax.axhline(scenario.speed, color="0.25", lw=1.0, ls=":", label=f"commanded {scenario.speed:.2f} m/s")
+    ax.axhline(0.0, color="black", lw=0.5)
+    ax.set_ylabel("forward chassis speed (m/s)")
+    _finish(fig, ax, axis, _failure_handles(failed), f"Forward speed, {_seeds(results)}: {_title(scenario)}")
+    return fig
 
 
 def speed_png(results: Sequence[ControllerResult], scenario: Scenario) -> bytes:
-    """Forward speed against time, a line per controller."""
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for r in results:
-        tr = r.episodes[0].trace
-        ax.plot(tr["t"], tr["speed"], label=r.controller)
-    ax.axhline(scenario.speed, color="grey", lw=0.8, ls=":", label="commanded")
-    ax.axhline(0.0, color="black", lw=0.5)
-    ax.set(xlabel="time (s)", ylabel="forward speed (m/s)", title=f"Travel velocity: {_title(scenario)}")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
-    return _png(fig)
+    """:func:`speed_figure` as PNG bytes."""
+    return _png(speed_figure(results, scenario))
+
+
+def worst_episode(r: ControllerResult) -> Episode:
+    """The episode with the largest peak pitch (the first such seed)."""
+    return max(r.episodes, key=lambda e: float(e.metrics["peak_pitch_deg"]))
+
+
+def links_figure(results: Sequence[ControllerResult], scenario: Scenario) -> Figure:
+    """Measured and commanded control-link angles: a row per controller, front and rear links apart.
+
+    Each row shows the controller's episode with the largest peak pitch
+    (named in the row label); left links solid, right links dashed, commands
+    thin black.
+    """
+    n = max(1, len(results))
+    fig, axes = plt.subplots(
+        n, 2, figsize=(12, 2.4 * n + 1.6), sharex=True, sharey=True, squeeze=False, layout="constrained"
+    )
+    axis = _axis(results, scenario)
+    pair = {"front": ("fl", "fr"), "rear": ("rl", "rr")}
+    wheel = {"front": "+ lifts the front wheel", "rear": "+ lifts the middle wheel, lowers the front"}
+    failed: list[Episode] = []
+    for row, r in zip(axes, results, strict=False):
+        ep = worst_episode(r)
+        x = axis.x(ep)
+        end_mark = FAIL_MARKERS.get(outcome(ep.metrics), "x") if outcome(ep.metrics) != "crossed" else None
+        for ax, (left, right) in zip(row, pair.values(), strict=True):
+            for side, ls, color in ((left, "-", "tab:blue"), (right, "--", "tab:orange")):
+                name = "left" if side == left else "right"
+                y = np.degrees(ep.trace[f"link_{side}"])
+                ax.plot(x, y, color=color, lw=1.5, ls=ls, label=f"measured, {name}")
+                cmd = ep.trace[f"cmd_{side}"]
+                if np.isfinite(cmd).any():
+                    ax.plot(x, np.degrees(cmd), color="black", lw=0.7, ls=ls, alpha=0.8, label=f"commanded, {name}")
+                if end_mark is not None:
+                    ax.plot(
+                        [x[-1]],
+                        [y[-1]],
+                        ls="none",
+                        marker=end_mark,
+                        ms=9,
+                        mew=2.2,
+                        color=FAIL_COLOR,
+                        mfc="none",
+                        zorder=5,
+                    )
+            for sign in (1, -1):
+                lim_label = f"joint limit +/-{LINK_LIMIT_DEG:g} deg" if sign > 0 else None
+                ax.axhline(sign * LINK_LIMIT_DEG, color="0.25", lw=1.0, ls=":", label=lim_label)
+            if axis.face:
+                ax.axvline(0.0, color="0.4", lw=0.8, ls="-.", label="front wheels reach the face")
+            ax.set_ylim(-1.15 * LINK_LIMIT_DEG, 1.15 * LINK_LIMIT_DEG)
+            ax.grid(alpha=0.3)
+        if end_mark is not None:
+            failed.append(ep)
+        passive = bool(np.isnan(ep.trace["cmd_fl"]).all())
+        row[0].set_ylabel(
+            f"{r.controller}, seed {ep.seed}{' (no commands)' if passive else ''}\n"
+            f"worst of {len(r.episodes)}: {outcome(ep.metrics)}\nangle (deg)",
+            fontsize=8.5,
+        )
+    if axis.face:  # once, after every row is drawn: the axes share x
+        axes[0, 0].set_xlim(-RUN_UP_SHOWN, max(float(axis.x(worst_episode(r))[-1]) for r in results) + 0.2)
+    for ax, end in zip(axes[0], pair, strict=True):
+        ax.set_title(f"{end} control links ({wheel[end]})", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel(axis.label)
+    handles: dict[str, Any] = {}
+    for ax in axes.ravel():
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    extra = _failure_handles(failed, "end of a failed episode")
+    fig.suptitle(
+        f"Control-link angles of each controller's worst seed: {_title(scenario)}\n{LINK_SIGN}",
+        fontsize=9.5,
+    )
+    fig.legend(handles=list(handles.values()) + extra, loc="outside lower center", ncol=4, fontsize=8)
+    return fig
 
 
 def links_png(results: Sequence[ControllerResult], scenario: Scenario) -> bytes:
-    """Measured control-link angles against time, a panel per controller."""
-    n = max(1, len(results))
-    fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n + 0.6), sharex=True, squeeze=False)
-    names = (("link_rl", "rear left"), ("link_rr", "rear right"), ("link_fl", "front left"), ("link_fr", "front right"))
-    for ax, r in zip(axes[:, 0], results, strict=False):
-        tr = r.episodes[0].trace
-        for key, label in names:
-            ax.plot(tr["t"], np.degrees(tr[key]), label=label)
-        ax.set_ylim(-40, 40)
-        ax.set_ylabel(f"{r.controller}\nangle (deg)")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper left", fontsize=7, ncol=4)
-    axes[0, 0].set_title(f"Control-link angles: {_title(scenario)}")
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    return _png(fig)
+    """:func:`links_figure` as PNG bytes."""
+    return _png(links_figure(results, scenario))
 
 
 def sweep_png(xs: Sequence[float], series: dict[str, Sequence[float]], xlabel: str, ylabel: str, title: str) -> bytes:

@@ -156,32 +156,116 @@ def markdown(cells: Sequence[Cell], sweep: Sweep, metric: str) -> str:
     return "\n".join(lines)
 
 
-def plot_png(cells: Sequence[Cell], sweep: Sweep, metric: str, title: str) -> bytes:
-    """The metric against the swept value, a line and 95% band per controller; hollow markers where any failed."""
-    import io
+AXIS_LABELS = {
+    "step_height": "step height (m)",
+    "speed": "commanded speed (m/s)",
+    "friction": "wheel-terrain friction coefficient (-)",
+    "payload_kg": "payload (kg)",
+    "imu_noise": "IMU noise preset",
+    "spring_rate": "passive spring rate (N m/rad)",
+    "roughness": "RMS roughness (m)",
+}
+"""The x-axis label, with its unit, of each sweepable field (units as in :class:`Scenario`)."""
 
+
+def plot_figure(
+    cells: Sequence[Cell],
+    sweep: Sweep,
+    metric: str,
+    title: str,
+    *,
+    limit: float | None = None,
+    limit_label: str | None = None,
+) -> Any:
+    """The metric against the swept value: per controller its mean, 95% band and failed cells.
+
+    A cell in which any seed failed gets a red cross and its ``k/n crossed``;
+    its mean still includes the failed seeds (a stall can score a small peak pitch).
+
+    Args:
+        cells: The sweep's cells.
+        sweep: The sweep they came from.
+        metric: The y-axis label (metric and unit).
+        title: The figure title.
+        limit: A horizontal limit to draw (e.g. the paper's 20 deg on peak pitch), or ``None``.
+        limit_label: Its legend label (default ``"limit <value>"``).
+
+    Returns:
+        The matplotlib Figure.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     numeric = sweep.param != "imu_noise"
     xs_all = list(sweep.values)
     pos = xs_all if numeric else list(range(len(xs_all)))
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for c in dict.fromkeys(x.controller for x in cells):
+    fig, ax = plt.subplots(figsize=(9.5, 4.6))
+    cycle = [c for c in plt.rcParams["axes.prop_cycle"].by_key()["color"] if c != "#d62728"]  # red marks failure
+    seeds = sorted({x.episodes for x in cells})
+    any_failed = False
+    for i, c in enumerate(dict.fromkeys(x.controller for x in cells)):
+        color = cycle[i % len(cycle)]
         row = [next(x for x in cells if x.value == v and x.controller == c) for v in xs_all]
-        (line,) = ax.plot(pos, [r.mean for r in row], label=c)
-        ax.fill_between(pos, [r.low for r in row], [r.high for r in row], color=line.get_color(), alpha=0.2)
+        ok = sum(r.successes for r in row)
+        n = sum(r.episodes for r in row)
+        ax.plot(pos, [r.mean for r in row], "o-", color=color, label=f"{c}: {ok}/{n} episodes crossed")
+        ax.fill_between(pos, [r.low for r in row], [r.high for r in row], color=color, alpha=0.2, lw=0)
         for p, r in zip(pos, row, strict=True):
-            full = r.successes == r.episodes
-            ax.plot([p], [r.mean], "o", color=line.get_color(), mfc=line.get_color() if full else "white")
+            if r.successes < r.episodes and math.isfinite(r.mean):
+                any_failed = True
+                ax.plot([p], [r.mean], ls="none", marker="x", ms=11, mew=2.2, color="red", zorder=5)
+                ax.annotate(
+                    f"{r.successes}/{r.episodes} crossed",
+                    (p, r.mean),
+                    xytext=(6, -12),
+                    textcoords="offset points",
+                    fontsize=8,
+                    color="red",
+                )
+    if limit is not None:
+        ax.axhline(limit, color="0.25", lw=1.0, ls=":", label=limit_label or f"limit {limit:g}")
     if not numeric:
         ax.set_xticks(pos, [str(v) for v in xs_all])
-    ax.set(xlabel=sweep.param, ylabel=metric, title=title)
+    ax.set(xlabel=AXIS_LABELS.get(sweep.param, sweep.param), ylabel=metric, title=title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, title="filled: every seed succeeded", title_fontsize=7)
+    n_txt = "/".join(map(str, seeds))
+    extra: list[Any] = [Patch(color="0.5", alpha=0.3, label=f"95% t interval of the mean over {n_txt} seeds")]
+    if any_failed:
+        extra.append(
+            Line2D([], [], ls="none", marker="x", ms=9, mew=2.2, color="red", label="a seed failed in this cell")
+        )
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(
+        handles=handles + extra,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=8,
+        title=f"line: mean over {n_txt} seeds per cell",
+        title_fontsize=8,
+    )
     fig.tight_layout()
+    return fig
+
+
+def plot_png(
+    cells: Sequence[Cell],
+    sweep: Sweep,
+    metric: str,
+    title: str,
+    *,
+    limit: float | None = None,
+    limit_label: str | None = None,
+) -> bytes:
+    """:func:`plot_figure` as PNG bytes."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    fig = plot_figure(cells, sweep, metric, title, limit=limit, limit_label=limit_label)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
