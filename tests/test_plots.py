@@ -52,8 +52,13 @@ def test_pitch_figure_shows_every_seed_and_marks_failures(results):
     assert any(t.startswith("mixed, 2 seeds: 1/2 crossed") for t in texts), texts
     assert "paper's limit +/-20 deg" in texts
     assert "quasi-static floor +/-13.0 deg" in texts
-    # One red end marker per failed episode (two passive, one in the mixed result), and its outcome named.
-    assert len(_failure_markers(fig)) == 3
+    # One red marker at the end of each failed episode (two passive, one in the mixed result), its outcome named.
+    ends = sorted((float(ln.get_xdata()[0]), float(ln.get_ydata()[0])) for ln in _failure_markers(fig))
+    want = []
+    for e in [*results[0].episodes, results[2].episodes[1]]:
+        t = e.trace["t"]
+        want.append((t[-1] - t[plots.face_index(e, SCEN)], math.degrees(e.trace["pitch_true"][-1])))
+    assert np.allclose(ends, sorted(want))
     failed_outcome = plots.outcome(results[0].episodes[0].metrics)
     assert f"end of a failed episode (dashed): {failed_outcome} x3" in texts
     ax = fig.axes[0]

@@ -129,10 +129,8 @@ def _panel(
     if floor_deg is not None:
         for sign in (1, -1):
             ax.axhline(sign * floor_deg, color="purple", lw=1.0, ls=(0, (6, 3)))
-        ax.text(
-            0.99 * t_end, floor_deg - 1.2, f"quasi-static floor {floor_deg:.1f} deg",
-            fontsize=8, color="purple", ha="right", va="top",
-        )  # fmt: skip
+        label = f"quasi-static floor {floor_deg:.1f} deg"
+        ax.text(0.99 * t_end, floor_deg - 1.2, label, fontsize=8, color="purple", ha="right", va="top")
     ax.axhline(0.0, color="black", lw=0.5)
     k_face = face_index(ep, scenario)
     if k_face is not None:
@@ -156,8 +154,8 @@ def _panel(
     ax.plot(t, pitch, color="tab:blue", lw=1.6)
     if _outcome(ep) != "crossed":
         ax.plot([t[-1]], [pitch[-1]], ls="none", marker="x", ms=10, mew=2.5, color="red")
-        ax.annotate(_outcome(ep), (t[-1], pitch[-1]), xytext=(-4, 8), textcoords="offset points", ha="right",
-                    color="red", fontsize=9)  # fmt: skip
+        at = (t[-1], pitch[-1])
+        ax.annotate(_outcome(ep), at, xytext=(-4, 8), textcoords="offset points", ha="right", color="red", fontsize=9)
     full = grab()
     xy = ax.transData.transform(np.column_stack([t, pitch]))
     box = ax.get_window_extent()
