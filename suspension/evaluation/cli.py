@@ -51,6 +51,7 @@ from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SimulationError
 from suspension.sim.scene import ROVERS
 from suspension.task import terrains
+from suspension.task.rules import PITCH_LIMIT_DEG
 from suspension.task.scenario import Scenario
 
 PROG = "suspension-eval"
@@ -459,7 +460,7 @@ def _run(args: argparse.Namespace) -> int:
     render = {"table": format_table, "json": format_json, "csv": format_csv, "markdown": format_markdown}[args.format]
     text = render(results, scenario, floor, wide=args.wide)
     files = output_files(results, scenario, floor) if args.out is not None else {}
-    video = _render(args.video, results, scenario, not args.no_progress) if args.video is not None else None
+    video = _render(args.video, results, scenario, not args.no_progress, floor) if args.video is not None else None
     # Everything is rendered before the first byte is written, so a failure leaves nothing half done.
     if args.out is not None:
         write_files(args.out, files)
@@ -480,22 +481,39 @@ def output_files(
         stem = r.controller.replace("/", "_").replace(":", "").replace(" ", "_")
         for e in r.episodes:
             files[f"traces/{stem}_seed{e.seed}.csv"] = trace_csv(e.trace)
-    files["pitch.png"] = plots.pitch_png(results, scenario)
+    files["pitch.png"] = plots.pitch_png(results, scenario, floor_deg=floor)
     files["speed.png"] = plots.speed_png(results, scenario)
     files["links.png"] = plots.links_png(results, scenario)
+    if floor is not None:
+        files.update(_phase_files(results, scenario))
     return files
 
 
-def _render(path: Path, results: Sequence[ControllerResult], scenario: Scenario, progress: bool) -> bytes:
-    """The video (or still) as bytes, written by the caller."""
+def _phase_files(results: Sequence[ControllerResult], scenario: Scenario) -> dict[str, str | bytes]:
+    """Where each controller loses to the floor: a per-phase table and figure (the five-bar on a step up)."""
+    from suspension.evaluation.floor_cmd import phases_table
+    from suspension.evaluation.floor_plots import phases_png
+    from suspension.sim.scene import front_axle_x
+
+    face_x = front_axle_x() + scenario.approach
+    traces = {r.controller: r.episodes[0].trace for r in results}
+    table, _ = phases_table(traces, face_x, scenario.step_height)
+    title = f"Peak pitch against the floor, per phase of the climb ({scenario.caption()}, each first episode)"
+    return {"phases.md": f"## {title}\n\n{table}\n", "phases.png": phases_png(traces, face_x, scenario.step_height)}
+
+
+def _render(
+    path: Path, results: Sequence[ControllerResult], scenario: Scenario, progress: bool, floor: float | None
+) -> bytes:
+    """The video (or still) as bytes, written by the caller with the run's other files."""
     import tempfile
 
     from suspension.evaluation.video import render_video
 
-    # render_video writes atomically; render into a scratch directory and hand back the bytes.
+    # render_video streams frames to a file; render into a scratch directory and hand back the bytes.
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / f"video{path.suffix.lower()}"
-        render_video(target, results, scenario)
+        render_video(target, results, scenario, progress=progress, floor_deg=floor)
         return target.read_bytes()
 
 
@@ -526,6 +544,7 @@ def _sweep(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     text = sw.markdown(cells, spec, args.metric)
+    pitch = args.metric == "peak_pitch_deg"
     footer = settings_lines(dataclasses.replace(scenario, **{spec.param: spec.values[0]}), args.seeds)
     footer[0] = footer[0].replace("scenario: ", f"scenario ({spec.param} swept, first value shown): ", 1)
     if args.out is not None:
@@ -533,7 +552,14 @@ def _sweep(args: argparse.Namespace) -> int:
             args.out,
             {
                 "sweep.md": text + "\n",
-                "sweep.png": sw.plot_png(cells, spec, args.metric, f"{args.metric} against {spec.param}"),
+                "sweep.png": sw.plot_png(
+                    cells,
+                    spec,
+                    args.metric,
+                    f"{args.metric} against {sw.AXIS_LABELS.get(spec.param, spec.param)}",
+                    limit=PITCH_LIMIT_DEG if pitch else None,
+                    limit_label="paper's 20 deg limit" if pitch else None,
+                ),
             },
         )
     print(text)
@@ -610,7 +636,7 @@ def _video(args: argparse.Namespace) -> int:
     kwargs = _policy_kwargs(args, controllers)
     _outputs(file=args.path)
     results = _evaluate_all(controllers, scenario, 1, kwargs, not args.no_progress)
-    data = _render(args.path, results, scenario, not args.no_progress)
+    data = _render(args.path, results, scenario, not args.no_progress, compute_floor(scenario))
     write_files(args.path.parent, {args.path.name: data})
     print(f"wrote {args.path}")
     return 0

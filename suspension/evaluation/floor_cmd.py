@@ -207,6 +207,26 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], markdown: bool)
     return "\n".join([fmt.format(*header), *(fmt.format(*r) for r in rows)])
 
 
+def phases_table(
+    traces: dict[str, dict[str, np.ndarray]],
+    face_x: float,
+    height: float,
+    mechanism: Mechanism | None = None,
+    *,
+    markdown: bool = True,
+) -> tuple[str, list[dict[str, Any]]]:
+    """Each trace's peak pitch against the floor, phase by phase: the table and its rows as dicts."""
+    from suspension.evaluation.floor_phases import phase_table
+
+    rows, doc = [], []
+    for label, tr in traces.items():
+        for r in phase_table(tr, face_x, height, mechanism):
+            rows.append([label, r.phase, _fmt(r.peak_pitch_deg), _fmt(r.floor_deg), _fmt(r.gap_deg), _fmt(r.peak_x, 3)])
+            doc.append({"trace": label, **dataclasses.asdict(r)})
+    header = ["trace", "phase", "peak deg", "floor deg", "gap deg", "wheel x m at peak"]
+    return _table(header, rows, markdown), doc
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``floor`` subcommand to an ``argparse`` subparsers object."""
     p = subparsers.add_parser(
@@ -358,29 +378,10 @@ def run(args: argparse.Namespace) -> int:
 
     figures: dict[str, bytes] = {}
     if results_in is not None:
-        from suspension.evaluation.floor_phases import phase_table
-
         height, face_x, traces = results_in
-        prows = []
-        for label, tr in traces.items():
-            for r in phase_table(tr, face_x, height, mech0):
-                prows.append(
-                    [
-                        label,
-                        r.phase,
-                        _fmt(r.peak_pitch_deg),
-                        _fmt(r.floor_deg),
-                        _fmt(r.gap_deg),
-                        _fmt(r.peak_x, 3),
-                    ]
-                )
-                doc["phases"].append({"trace": label, **dataclasses.asdict(r)})
-        sections.append(
-            (
-                f"Where each controller loses to the floor ({args.results}, {height * 100:g} cm step)",
-                _table(["trace", "phase", "peak deg", "floor deg", "gap deg", "wheel x m at peak"], prows, md),
-            )
-        )
+        table, phase_doc = phases_table(traces, face_x, height, mech0, markdown=md)
+        doc["phases"] += phase_doc
+        sections.append((f"Where each controller loses to the floor ({args.results}, {height * 100:g} cm step)", table))
         if args.out is not None:
             from suspension.evaluation.floor_plots import phases_png
 
