@@ -1,27 +1,73 @@
-"""Simulation speed: control steps per second (50 Hz control) and real-time factor, single thread.
+"""Simulation speed: raw physics, the sim layer, the closed loop, the harness, the env, the CLI.
 
-Runs the 32 cm step traversal passive (springs) and servoed (the four link servos
-tracking a slow scripted motion) for a full episode, several times, and prints
-medians. Target: at least 2,000 control steps/s (40 x real time) with the
-five-bar closure under 1 mm. Exits 1 if missed.
+Two tables, single thread, 32 cm step, 0.7 m/s.
 
-    python benchmarks/sim_speed.py [--repeats 5]
+1. Absolute rate of :class:`~suspension.sim.rover.RoverSim` (passive springs, and
+   the four link servos tracking a slow scripted motion) over 650 control steps:
+   at least 2,000 control steps/s (40 x real time) with the five-bar closure
+   under 1 mm.
+
+2. Each layer as a fraction of the raw physics, measured interleaved in one run
+   (this machine's speed drifts up to 2x within a minute, so only ratios of
+   adjacent measurements mean anything). Every round times ``raw`` before and
+   after each layer and divides the mean of the two by the layer's time for the
+   same number of control steps; the table prints the median over rounds.
+   Times are the process's CPU time, so that another process sharing the cores
+   does not count against the layer being timed (it all runs on one thread).
+
+   * ``raw``: ``mj_step`` alone (8 substeps per 50 Hz control step) on the
+     passive rover with the wheels driven, no controller, no filter, no reads.
+   * ``sim``: ``RoverSim.step`` (passive): servo bookkeeping, IMU sampling,
+     health checks.
+   * ``closed loop``: ``ClosedLoop.step`` (passive) on the default scenario's
+     plant and IMU (bmi088 noise, the Kalman filter), observation included.
+     Target >= 60 % of raw (moonshot 80 %).
+   * ``harness episode``: ``harness.run_episode`` with the passive controller
+     (the trace and every per-step read of the harness).
+   * ``env``: ``StepTraversalEnv`` (default settings) with random actions and
+     the resets they lead to (after one untimed first reset, which records the
+     run-up that later resets restore). Target >= 55 % of raw.
+   * ``suspension-eval``: the marginal passive episode of the CLI, in process:
+     ``(T(3 episodes) - T(1 episode)) / 2``, against the raw physics of the same
+     number of control steps. Target: at most 2 x raw (>= 50 %).
+
+Exits 1 if any target is missed.
+
+    python benchmarks/sim_speed.py [--repeats 5] [--rounds 7]
 """
 
+from __future__ import annotations
+
 import argparse
+import contextlib
+import io
 import math
 import statistics
 import sys
 import time
+from collections.abc import Callable
 
+import mujoco
 import numpy as np
 
+from suspension.controllers import make
+from suspension.envs import StepTraversalEnv
+from suspension.evaluation import cli, harness
+from suspension.evaluation.scenario import Scenario
 from suspension.sim.rover import RoverSim
+from suspension.sim.scene import WHEEL_RADIUS
 from suspension.sim.terrain import StepTerrain
 
 TARGET_STEPS_PER_S = 2000.0
 TARGET_CLOSURE_MM = 1.0
 STEPS = 650  # 13 s: the approach plus the paper's 430 steps
+RATIO_STEPS = 425
+"""Control steps per measurement of the ratio table (a passive episode of the default scenario is 426)."""
+TARGETS = {"closed loop": 0.60, "env": 0.55, "suspension-eval": 0.50}
+"""Smallest allowed fraction of the raw physics rate (0.5: the CLI's episode at most 2 x raw)."""
+MOONSHOT = {"closed loop": 0.80}
+EVAL_ARGS = ["--controller", "passive", "--format", "json", "--no-floor", "--no-progress"]
+"""The CLI's arguments for the marginal-episode measurement (the episode count is appended)."""
 
 
 def run(actuation: str) -> tuple[float, float, float]:
@@ -38,10 +84,107 @@ def run(actuation: str) -> tuple[float, float, float]:
     return STEPS / wall, STEPS / cpu, worst * 1e3
 
 
+class Layers:
+    """Each measured layer, built once; every method returns (seconds, control steps) for one run."""
+
+    def __init__(self) -> None:
+        self.scenario = Scenario()
+        self.loop = harness.make_loop(self.scenario, "passive")
+        self.sim = self.loop.sim
+        self.passive = make("passive")
+        self.env = StepTraversalEnv()
+        self.env.reset(seed=0)  # untimed: records the run-up that later resets restore
+        self.env.action_space.seed(0)
+        self._env_done = False
+        self._episode_steps = len(harness.run_episode(self.passive, self.scenario, 0, self.loop).trace["t"])
+
+    def raw(self, steps: int = RATIO_STEPS) -> tuple[float, int]:
+        m, d, sim = self.sim.model, self.sim.data, self.sim
+        sim.reset()
+        d.ctrl[sim._drive] = self.scenario.speed / WHEEL_RADIUS  # what RoverSim.step writes
+        n = sim.physics.substeps
+        t0 = time.process_time()
+        for _ in range(steps):
+            mujoco.mj_step(m, d, nstep=n)
+        return time.process_time() - t0, steps
+
+    def sim_step(self) -> tuple[float, int]:
+        sim = self.sim
+        sim.reset()
+        t0 = time.process_time()
+        for _ in range(RATIO_STEPS):
+            sim.step(None, self.scenario.speed)
+        return time.process_time() - t0, RATIO_STEPS
+
+    def closed_loop(self) -> tuple[float, int]:
+        loop = self.loop
+        loop.reset(seed=0, speed=self.scenario.speed)
+        t0 = time.process_time()
+        for _ in range(RATIO_STEPS):
+            loop.step(None)
+        return time.process_time() - t0, RATIO_STEPS
+
+    def episode(self) -> tuple[float, int]:
+        t0 = time.process_time()
+        ep = harness.run_episode(self.passive, self.scenario, 0, self.loop)
+        return time.process_time() - t0, len(ep.trace["t"])
+
+    def env_steps(self) -> tuple[float, int]:
+        env = self.env
+        t0 = time.process_time()
+        for _ in range(RATIO_STEPS):
+            if self._env_done:
+                env.reset()
+            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            self._env_done = term or trunc
+        return time.process_time() - t0, RATIO_STEPS
+
+    def cli_marginal(self) -> tuple[float, int]:
+        times = []
+        for episodes in (1, 3):
+            out = io.StringIO()
+            t0 = time.process_time()
+            with contextlib.redirect_stdout(out):
+                code = cli.main([*EVAL_ARGS, "--episodes", str(episodes)])
+            times.append(time.process_time() - t0)
+            if code != 0:
+                raise RuntimeError(f"suspension-eval {' '.join(EVAL_ARGS)} exited {code}")
+        return (times[1] - times[0]) / 2.0, self._episode_steps
+
+
+def ratios(rounds: int) -> dict[str, list[float]]:
+    """Per round, each layer's rate as a fraction of the raw rate timed just before and after it."""
+    layers = Layers()
+    measured: dict[str, Callable[[], tuple[float, int]]] = {
+        "sim": layers.sim_step,
+        "closed loop": layers.closed_loop,
+        "harness episode": layers.episode,
+        "env": layers.env_steps,
+        "suspension-eval": layers.cli_marginal,
+    }
+    out: dict[str, list[float]] = {"raw": [], **{k: [] for k in measured}}
+    for _ in range(rounds):
+        before = layers.raw()
+        for name, fn in measured.items():
+            seconds, steps = fn()
+            after = layers.raw()
+            raw_per_step = (before[0] / before[1] + after[0] / after[1]) / 2.0
+            out[name].append(raw_per_step * steps / seconds)
+            out["raw"].append(before[1] / before[0])
+            before = after
+    return out
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=5, help="runs of the absolute-rate table (default 5)")
+    p.add_argument("--rounds", type=int, default=7, help="interleaved rounds of the ratio table (default 7)")
     args = p.parse_args()
+    for name in ("repeats", "rounds"):
+        value = getattr(args, name)
+        if not 1 <= value <= 1000:
+            print(f"sim_speed.py: error: --{name}={value} is out of range: allowed 1 to 1000", file=sys.stderr)
+            return 2
     ok = True
     dt = 0.02
     print("| actuation | control steps/s (wall, median) | steps/s (CPU, median) | real-time factor ", end="")
@@ -58,6 +201,26 @@ def main() -> int:
             f"| {actuation} | {wall:,.0f} | {cpu:,.0f} | {wall * dt:.0f}x | {closure:.3f} | "
             f">= {TARGET_STEPS_PER_S:,.0f}/s, < {TARGET_CLOSURE_MM} mm: {'met' if hit else 'MISSED'} |"
         )
+
+    print()
+    res = ratios(args.rounds)
+    raw_rate = statistics.median(res.pop("raw"))
+    print(f"| layer (interleaved with raw mj_step, {args.rounds} rounds) ", end="")
+    print("| fraction of raw (median) | min | max | target |")
+    print("|---|---|---|---|---|")
+    print(f"| raw mj_step | 100 % ({raw_rate:,.0f} control steps/s, median) | - | - | - |")
+    for name, values in res.items():
+        med = statistics.median(values)
+        target = TARGETS.get(name)
+        if target is None:
+            verdict = "-"
+        else:
+            hit = med >= target
+            ok &= hit
+            verdict = f">= {target:.0%}: {'met' if hit else 'MISSED'}"
+            if name in MOONSHOT:
+                verdict += f" (moonshot {MOONSHOT[name]:.0%}: {'met' if med >= MOONSHOT[name] else 'not met'})"
+        print(f"| {name} | {med:.0%} | {min(values):.0%} | {max(values):.0%} | {verdict} |")
     return 0 if ok else 1
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from suspension.controllers.base import NO_OBSTACLE_DISTANCE, Array, Observation
-from suspension.estimation.base import Estimate, Estimator, ImuSample, euler_rates
+from suspension.estimation.base import Estimate, Estimator, euler_rates, update_many
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, make_estimator
 from suspension.estimation.imu import ImuNoise
 from suspension.sim.rover import RoverSim
@@ -39,6 +39,7 @@ class ClosedLoop:
         self.noise = ImuNoise(imu_noise, hz)
         self.estimator: Estimator = make_estimator(estimator, imu_hz=hz, preset=imu_noise, truth=self.truth)
         self._dt_imu = 1.0 / hz
+        self._per_control = sim.physics.imu_per_control
         self.speed = 0.7
         self.estimate = self.truth()
         self.last_imu = np.zeros((sim.physics.imu_per_control, 6))
@@ -52,7 +53,7 @@ class ClosedLoop:
         # The estimator starts from one still reading, as a rover powering up would.
         clean = self.sim.imu()[None, :]
         self.last_imu = self.noise.corrupt(clean)
-        self.estimate = self.estimator.update(ImuSample(self.last_imu[0, :3], self.last_imu[0, 3:], self._dt_imu))
+        self.estimate = update_many(self.estimator, self.last_imu, self._dt_imu)
         return self.observation()
 
     def step(self, targets: Array | None) -> Observation:
@@ -69,9 +70,10 @@ class ClosedLoop:
         stepping the physics.
         """
         noisy = self.noise.corrupt(clean)
-        self.last_imu = noisy[-self.sim.physics.imu_per_control :]
-        for row in noisy:
-            self.estimate = self.estimator.update(ImuSample(row[:3], row[3:], self._dt_imu))
+        self.last_imu = noisy[-self._per_control :]
+        if len(noisy):
+            # One call for the whole batch: the filter builds an estimate for the last sample only.
+            self.estimate = update_many(self.estimator, noisy, self._dt_imu)
 
     def truth(self) -> Estimate:
         """The true attitude and rates (for scoring and the truth estimator only)."""

@@ -185,7 +185,7 @@ def test_gyro_bias_is_learned_at_rest() -> None:
 def test_stationary_covariance_settles_to_dare(preset: str, steps: int) -> None:
     """On a still, level rover P converges to the discrete algebraic Riccati solution.
 
-    filterpy's ``P_prior`` (after predict) is the a-priori covariance that the
+    The filter's ``P_prior`` (after predict) is the a-priori covariance that the
     DARE ``X = F X F' - F X H'(H X H' + R)^-1 H X F' + Q`` describes (scipy's
     form with a = F', b = H'); its ``P`` after update is the a-posteriori
     ``X - X H'(H X H' + R)^-1 H X``. At level the z-gyro bias is unobservable
@@ -209,11 +209,11 @@ def test_stationary_covariance_settles_to_dare(preset: str, steps: int) -> None:
     prior = solve_discrete_are(f4.T, h4.T, q4, r)
     post = prior - prior @ h4.T @ np.linalg.solve(h4 @ prior @ h4.T + r, h4 @ prior)
     scale = np.sqrt(np.outer(np.diag(prior), np.diag(prior)))
-    np.testing.assert_allclose(kf.kf.P_prior[np.ix_(i4, i4)] / scale, prior / scale, atol=2e-3)
+    np.testing.assert_allclose(kf.P_prior[np.ix_(i4, i4)] / scale, prior / scale, atol=2e-3)
     scale = np.sqrt(np.outer(np.diag(post), np.diag(post)))
-    np.testing.assert_allclose(kf.kf.P[np.ix_(i4, i4)] / scale, post / scale, atol=2e-3)
-    assert kf.kf.P[4, 4] == pytest.approx(kf.p0[4, 4] + (steps - 1) * q[4, 4], rel=1e-9)
-    np.testing.assert_allclose(kf.kf.P[4, :4], 0.0, atol=1e-20)
+    np.testing.assert_allclose(kf.P[np.ix_(i4, i4)] / scale, post / scale, atol=2e-3)
+    assert kf.P[4, 4] == pytest.approx(kf.p0[4, 4] + (steps - 1) * q[4, 4], rel=1e-9)
+    np.testing.assert_allclose(kf.P[4, :4], 0.0, atol=1e-20)
 
 
 def _passive_loop(preset: str, estimator: str) -> ClosedLoop:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -55,7 +56,38 @@ class Estimator(Protocol):
         ...
 
 
-def euler_rates(gyro: Array, pitch: float, roll: float) -> tuple[float, float]:
+def update_many(estimator: Estimator, samples: Array, dt: float) -> Estimate:
+    """Feed rows ``[gyro xyz, accel xyz]`` to ``estimator`` in order, ``dt`` apart; the estimate after the last.
+
+    Uses the estimator's own ``update_many`` when it has one (the built-in
+    estimators do: it skips the intermediate estimates, same numbers), else
+    calls :meth:`Estimator.update` row by row.
+
+    Raises:
+        ValueError: If ``samples`` is not a non-empty (n, 6) array.
+    """
+    many = getattr(estimator, "update_many", None)
+    if many is not None:
+        result: Estimate = many(samples, dt)
+        return result
+    imu_rows(samples)
+    est = None
+    for row in np.asarray(samples, dtype=float):
+        est = estimator.update(ImuSample(row[:3], row[3:], dt))
+    assert est is not None
+    return est
+
+
+def imu_rows(samples: Array) -> list[list[float]]:
+    """``samples`` as a list of rows of six floats, checked to be a non-empty (n, 6) array."""
+    a = np.asarray(samples, dtype=float)
+    if a.ndim != 2 or a.shape[0] == 0 or a.shape[1] != 6:
+        raise ValueError(f"IMU samples must have shape (n, 6) with n >= 1, got {a.shape}")
+    rows: list[list[float]] = a.tolist()
+    return rows
+
+
+def euler_rates(gyro: Array | Sequence[float], pitch: float, roll: float) -> tuple[float, float]:
     """(pitch rate nose-up, roll rate) from body rates, for Z-Y-X Euler angles.
 
     With the standard pitch ``theta_s = -pitch``:

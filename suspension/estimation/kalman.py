@@ -1,4 +1,4 @@
-r"""Pitch/roll Kalman filter with gyro-bias states, on filterpy's ``KalmanFilter``.
+r"""Pitch/roll Kalman filter with gyro-bias states, on filterpy's Kalman equations.
 
 State, per IMU sample ``k`` (rad, rad/s):
 
@@ -76,8 +76,14 @@ Known limit: a turn-on accelerometer bias tilts the measured gravity and is
 not observable from these states (about 0.06 deg per mg); it sets the floor
 of the steady-state error.
 
-Cost: one filterpy ``predict`` and ``update`` per sample with preallocated
-``F``, ``B``, ``Q``, ``H``, ``R`` (see ``benchmarks/estimation.py``).
+Cost: one call each of filterpy's functional ``predict`` and ``update`` per
+sample, on preallocated ``F``, ``B``, ``Q``, ``H``, ``R``. The functional forms do
+the same arithmetic as ``KalmanFilter.predict``/``update`` (the same products in
+the same order, so the same numbers bit for bit) without the class's per-call
+bookkeeping (copies of prior and posterior, a deep copy of ``z``). A control
+period's samples go through :meth:`AttitudeKalmanFilter.update_many`, which
+builds one :class:`~suspension.estimation.base.Estimate` for the last sample
+only (see ``benchmarks/estimation.py`` and ``benchmarks/sim_speed.py``).
 """
 
 from __future__ import annotations
@@ -88,10 +94,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
+from filterpy.kalman import predict, update
 from scipy.stats import chi2
 
-from suspension.estimation.base import Array, Estimate, ImuSample, euler_rates
+from suspension.estimation.base import Array, Estimate, ImuSample, euler_rates, imu_rows
 from suspension.estimation.imu import ImuSpec
 from suspension.settings import check_range, load_yaml
 
@@ -146,6 +152,12 @@ def _default_settings() -> KalmanSettings:
     return load_yaml(KalmanSettings, CONFIG)
 
 
+@functools.lru_cache(maxsize=8)
+def _gate2(probability: float) -> float:
+    """Chi-square(2) quantile of ``probability`` (scipy's ppf costs more than a whole filter step)."""
+    return float(chi2.ppf(probability, 2))
+
+
 def tilt_from_accel(ax: float, ay: float, az: float) -> tuple[float, float]:
     """(pitch nose-up, roll left-up) of the gravity direction in a specific-force reading."""
     return math.atan2(ax, math.hypot(ay, az)), math.atan2(ay, az)
@@ -184,27 +196,40 @@ class AttitudeKalmanFilter:
         tilt0 = math.radians(s.initial_tilt_sigma_deg)
         self.p0 = np.diag([tilt0**2, tilt0**2, bias0**2, bias0**2, bias0**2])
         """Prior covariance at reset."""
-        self.kf = KalmanFilter(dim_x=5, dim_z=2, dim_u=3)
-        self.kf.H = np.hstack([np.eye(2), np.zeros((2, 3))])
+        self.x = np.zeros((5, 1))
+        """State estimate ``[pitch, roll, b_x, b_y, b_z]``, shape (5, 1)."""
+        self.P = self.p0.copy()
+        """State covariance after the latest sample, shape (5, 5)."""
+        self.P_prior = self.P
+        """Covariance after the latest prediction, before its correction (read-only)."""
+        self.H = np.hstack([np.eye(2), np.zeros((2, 3))])
+        """Measurement matrix ``[I_2 0]``."""
         self._F = np.eye(5)
         self._B = np.zeros((5, 3))
         self._Q = np.zeros((5, 5))
         self._R = np.eye(2) * self.r_sensor
-        self._M = np.zeros((2, 3))
+        self._M = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+        self._MT = self._M.T
+        self._B_top = self._B[:2, :]
+        self._F_top = self._F[:2, 2:]
+        self._Q_top = self._Q[:2, :2]
         self._u = np.zeros((3, 1))
         self._z = np.zeros((2, 1))
+        self._gyro_var = self.gyro_density**2
+        self._model_dt = math.nan  # dt the bias block of Q was last filled for
         self._departure = 0.0
         self._history = [0.0] * max(1, round(s.departure_hold_s * imu_hz))
         self._slot = 0
         self._started = False
-        self._gate2 = float(chi2.ppf(s.gate_probability, 2))
+        self._gate2 = _gate2(s.gate_probability)
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
         """Back to the prior: level attitude, zero bias, covariance :attr:`p0`."""
         del seed  # deterministic
-        self.kf.x = np.zeros((5, 1))
-        self.kf.P = self.p0.copy()
+        self.x = np.zeros((5, 1))
+        self.P = self.p0.copy()
+        self.P_prior = self.P
         self._departure = 0.0
         self._history = [0.0] * len(self._history)
         self._slot = 0
@@ -212,22 +237,27 @@ class AttitudeKalmanFilter:
 
     def _set_model(self, dt: float) -> None:
         """Fill F, B and Q in place for the current estimate and ``dt``."""
-        pitch, roll = float(self.kf.x[0, 0]), float(self.kf.x[1, 0])
+        x = self.x
+        pitch, roll = float(x[0, 0]), float(x[1, 0])
         sr, cr = math.sin(roll), math.cos(roll)
         tn = math.tan(-pitch)
         m = self._M
-        m[0, 0], m[0, 1], m[0, 2] = 0.0, -cr, sr
-        m[1, 0], m[1, 1], m[1, 2] = 1.0, sr * tn, cr * tn
-        self._B[:2, :] = dt * m
-        self._F[:2, 2:] = -dt * m
-        self._Q[:2, :2] = (dt * self.gyro_density**2) * (m @ m.T)
-        q_b = dt * self.bias_walk**2
-        self._Q[2, 2] = self._Q[3, 3] = self._Q[4, 4] = q_b
+        m[0, 1], m[0, 2] = -cr, sr  # m[0, 0] = 0 and m[1, 0] = 1 always
+        m[1, 1], m[1, 2] = sr * tn, cr * tn
+        # In place through views of F, B and Q (the same products as dt * m etc., without temporaries).
+        np.multiply(m, dt, out=self._B_top)
+        np.multiply(m, -dt, out=self._F_top)
+        np.multiply(m @ self._MT, dt * self._gyro_var, out=self._Q_top)
+        if dt != self._model_dt:
+            # The bias block depends on dt alone: refill it only when the sample interval changes.
+            q_b = dt * self.bias_walk**2
+            self._Q[2, 2] = self._Q[3, 3] = self._Q[4, 4] = q_b
+            self._model_dt = dt
 
-    def _set_measurement(self, accel: Array) -> bool:
+    def _set_measurement(self, ax: float, ay: float, az: float) -> bool:
         """Fill z and R in place from one accelerometer reading; False if it holds no tilt information."""
-        ax, ay, az = float(accel[0]), float(accel[1]), float(accel[2])
-        self._z[0, 0], self._z[1, 0] = tilt_from_accel(ax, ay, az)
+        z = self._z
+        z0, z1 = tilt_from_accel(ax, ay, az)
         dep = max(abs(math.sqrt(ax * ax + ay * ay + az * az) - GRAVITY) - self.deadband, 0.0)
         hist = self._history
         hist[self._slot] = dep
@@ -240,14 +270,14 @@ class AttitudeKalmanFilter:
         # tan of the worst tilt error that an acceleration of this size can cause.
         motion = self.settings.departure_gain * ratio / math.sqrt(1.0 - ratio * ratio)
         r = self.r_sensor + motion * motion
-        p = self.kf.P
-        x = self.kf.x
+        p = self.P
+        x0, x1 = float(self.x[0, 0]), float(self.x[1, 0])
         # Innovations wrapped to (-pi, pi] (roll reads +-180 deg upside down); filterpy forms z - Hx itself.
-        y0 = _wrap(self._z[0, 0] - x[0, 0])
-        y1 = _wrap(self._z[1, 0] - x[1, 0])
-        self._z[0, 0], self._z[1, 0] = x[0, 0] + y0, x[1, 0] + y1
+        y0 = _wrap(z0 - x0)
+        y1 = _wrap(z1 - x1)
+        z[0, 0], z[1, 0] = x0 + y0, x1 + y1
         # Huber-type robust weight: scale S so that the innovation sits on the gate.
-        s00, s01, s11 = p[0, 0] + r, p[0, 1], p[1, 1] + r
+        s00, s01, s11 = float(p[0, 0]) + r, float(p[0, 1]), float(p[1, 1]) + r
         det = s00 * s11 - s01 * s01
         m2 = (s11 * y0 * y0 - 2.0 * s01 * y0 * y1 + s00 * y1 * y1) / det
         excess = m2 / self._gate2 - 1.0
@@ -260,26 +290,50 @@ class AttitudeKalmanFilter:
             rr[0, 1] = rr[1, 0] = 0.0
         return True
 
+    def _advance(self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, dt: float) -> None:
+        """One sample: predict with the gyro over ``dt`` (not on the first), correct with the accelerometer."""
+        if self._started:
+            self._set_model(dt)
+            u = self._u
+            u[0, 0], u[1, 0], u[2, 0] = gx, gy, gz
+            self.x, self.P = predict(self.x, self.P, self._F, self._Q, u, self._B)
+            self.P_prior = self.P
+        self._started = True
+        if self._set_measurement(ax, ay, az):
+            self.x, self.P = update(self.x, self.P, self._z, self._R, self.H)
+
+    def _estimate(self, gx: float, gy: float, gz: float) -> Estimate:
+        """The estimate after the latest sample, whose gyro read ``(gx, gy, gz)``."""
+        x = self.x.ravel().tolist()
+        pitch, roll = x[0], x[1]
+        pitch_rate, roll_rate = euler_rates((gx - x[2], gy - x[3], gz - x[4]), pitch, roll)
+        return Estimate(pitch, roll, pitch_rate, roll_rate, self.P[:2, :2].copy())
+
     def update(self, sample: ImuSample) -> Estimate:
         """Predict with the gyro over ``sample.dt``, correct with the accelerometer tilt."""
-        kf = self.kf
-        if self._started:
-            self._set_model(sample.dt)
-            self._u[:, 0] = sample.gyro
-            kf.predict(u=self._u, B=self._B, F=self._F, Q=self._Q)
-        self._started = True
-        if self._set_measurement(sample.accel):
-            kf.update(self._z, R=self._R)
-        x = kf.x
-        pitch, roll = float(x[0, 0]), float(x[1, 0])
-        rates = sample.gyro - x[2:, 0]
-        pitch_rate, roll_rate = euler_rates(rates, pitch, roll)
-        return Estimate(pitch, roll, pitch_rate, roll_rate, kf.P[:2, :2].copy())
+        gx, gy, gz = (float(v) for v in sample.gyro)
+        ax, ay, az = (float(v) for v in sample.accel)
+        self._advance(gx, gy, gz, ax, ay, az, sample.dt)
+        return self._estimate(gx, gy, gz)
+
+    def update_many(self, samples: Array, dt: float) -> Estimate:
+        """Take rows ``[gyro xyz, accel xyz]`` in order, ``dt`` apart; the estimate after the last.
+
+        The same numbers as calling :meth:`update` on each row, without building
+        the intermediate estimates.
+
+        Raises:
+            ValueError: If ``samples`` is not a non-empty (n, 6) array.
+        """
+        rows = imu_rows(samples)
+        for gx, gy, gz, ax, ay, az in rows:
+            self._advance(gx, gy, gz, ax, ay, az, dt)
+        return self._estimate(*rows[-1][:3])
 
     @property
     def gyro_bias(self) -> Array:
         """Current gyro-bias estimate, rad/s."""
-        return np.asarray(self.kf.x[2:, 0], dtype=float).copy()
+        return np.asarray(self.x[2:, 0], dtype=float).copy()
 
 
 class AccelTiltEstimator:
@@ -310,4 +364,12 @@ class AccelTiltEstimator:
         a = sample.accel
         pitch, roll = tilt_from_accel(float(a[0]), float(a[1]), float(a[2]))
         pitch_rate, roll_rate = euler_rates(sample.gyro, pitch, roll)
+        return Estimate(pitch, roll, pitch_rate, roll_rate, self._cov.copy())
+
+    def update_many(self, samples: Array, dt: float) -> Estimate:
+        """The tilt of the last of ``samples`` (rows ``[gyro xyz, accel xyz]``): each reading stands alone."""
+        del dt
+        gx, gy, gz, ax, ay, az = imu_rows(samples)[-1]
+        pitch, roll = tilt_from_accel(ax, ay, az)
+        pitch_rate, roll_rate = euler_rates((gx, gy, gz), pitch, roll)
         return Estimate(pitch, roll, pitch_rate, roll_rate, self._cov.copy())

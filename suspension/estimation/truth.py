@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from suspension.estimation.base import Estimate, ImuSample
+from suspension.estimation.base import Array, Estimate, ImuSample, imu_rows
 
 
 class TruthEstimator:
@@ -26,4 +26,10 @@ class TruthEstimator:
     def update(self, sample: ImuSample) -> Estimate:
         """The true attitude now."""
         del sample
+        return self._source()
+
+    def update_many(self, samples: Array, dt: float) -> Estimate:
+        """The true attitude now (the samples are only checked)."""
+        del dt
+        imu_rows(samples)
         return self._source()

@@ -24,6 +24,13 @@ exact for practical purposes and costs nothing per substep.
 
 A diverging simulation (non-finite state, a MuJoCo warning, or the five-bar
 closure opening past ``closure_tolerance``) raises :class:`SimulationError`.
+
+Cost: the reads are indexed with arrays looked up at construction, the closure
+violation is computed once per control period (by the health check) and
+cached until the state changes through :meth:`RoverSim.step`,
+:meth:`RoverSim.reset` or :meth:`RoverSim.restore`, and the wheel contacts are
+one vectorised look-up over MuJoCo's contact list (``benchmarks/sim_speed.py``
+measures the sim against raw ``mj_step``).
 """
 
 from __future__ import annotations
@@ -87,10 +94,13 @@ class SimSnapshot:
 
 def euler_from_xmat(xmat: ArrayLike) -> tuple[float, float, float]:
     """(pitch nose-up, roll left-up, yaw left) of a 3x3 body-to-world rotation."""
-    r = np.asarray(xmat, dtype=float).reshape(3, 3)
-    pitch = math.asin(max(-1.0, min(1.0, r[2, 0])))
-    roll = math.atan2(r[2, 1], r[2, 2])
-    yaw = math.atan2(r[1, 0], r[0, 0])
+    # Python floats: the same values as numpy scalars, at a fraction of the cost per read.
+    r: list[float] = np.asarray(xmat, dtype=float).ravel().tolist()
+    if len(r) != 9:
+        raise ValueError(f"a rotation matrix has 9 entries, got {len(r)}")
+    pitch = math.asin(max(-1.0, min(1.0, r[6])))
+    roll = math.atan2(r[7], r[8])
+    yaw = math.atan2(r[3], r[0])
     return pitch, roll, yaw
 
 
@@ -127,10 +137,16 @@ class RoverSim:
         self._chassis = m.body("chassis").id
         self._imu_gyro = self._sensor_slice("imu_gyro")
         self._imu_accel = self._sensor_slice("imu_accel")
+        # Gyro and accelerometer are adjacent in sensordata (in that order): one slice reads both.
+        self._imu_both = (
+            slice(self._imu_gyro.start, self._imu_accel.stop) if self._imu_gyro.stop == self._imu_accel.start else None
+        )
         self._drive = np.array([m.actuator(a).id for a in DRIVES])
         self._wheel_body = np.array([m.body(w).id for w in WHEELS])
         self._wheel_geom = np.array([m.geom(w).id for w in WHEELS])
-        self._wheel_geom_index = {int(g): i for i, g in enumerate(self._wheel_geom)}
+        # Geom id -> wheel index (-1 for every other geom), for the vectorised contact scan.
+        self._wheel_of_geom = np.full(m.ngeom + 1, -1, dtype=np.intp)
+        self._wheel_of_geom[self._wheel_geom] = np.arange(len(WHEELS))
         self.fivebar: dict[str, FiveBar] = {}
         if rover == "fivebar":
             self._link_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in LINK_JOINTS])
@@ -155,9 +171,11 @@ class RoverSim:
         self._faces = self.terrain.faces(front_axle_x())
         self._finish_x = self.terrain.finish_x(front_axle_x())
         self._substeps = self.physics.substeps
-        self._imu_every = self._substeps // self.physics.imu_per_control
+        self._imu_per_control = self.physics.imu_per_control
+        self._imu_every = self._substeps // self._imu_per_control
         self._integral = np.zeros(4)
         self._warnings = 0
+        self._closure: float | None = None  # closure violation of the current state, once computed
         self.reset()
 
     def _sensor_slice(self, name: str) -> slice:
@@ -178,6 +196,7 @@ class RoverSim:
         self._integral[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
         self._warnings = self._warning_count()
+        self._closure = None
 
     def snapshot(self) -> SimSnapshot:
         """A copy of the whole simulation state (MjData and the servo integrators), for :meth:`restore`."""
@@ -205,6 +224,7 @@ class RoverSim:
         self._integral[:] = snapshot.integral
         self._targets = snapshot.targets.copy()
         self._warnings = self._warning_count()
+        self._closure = None
 
     def clip_links(self, targets: ArrayLike) -> Array:
         """Clip four link-angle targets (paper order) into limits and the reachable set."""
@@ -247,12 +267,16 @@ class RoverSim:
             d.ctrl[self._servo] = np.minimum(np.maximum(cmd, -LINK_LIMIT, out=cmd), LINK_LIMIT, out=cmd)
             self._targets = targets
             applied = targets
-        n_imu = self.physics.imu_per_control
-        imu = np.empty((n_imu, 6))
-        for k in range(n_imu):
-            mujoco.mj_step(self.model, d, nstep=self._imu_every)
-            imu[k, :3] = d.sensordata[self._imu_gyro]
-            imu[k, 3:] = d.sensordata[self._imu_accel]
+        self._closure = None
+        imu = np.empty((self._imu_per_control, 6))
+        model, every, both = self.model, self._imu_every, self._imu_both
+        for k in range(self._imu_per_control):
+            mujoco.mj_step(model, d, nstep=every)
+            if both is not None:
+                imu[k] = d.sensordata[both]
+            else:
+                imu[k, :3] = d.sensordata[self._imu_gyro]
+                imu[k, 3:] = d.sensordata[self._imu_accel]
         self._check_health()
         return StepResult(imu=imu, applied=applied)
 
@@ -264,7 +288,9 @@ class RoverSim:
 
     def _check_health(self) -> None:
         d = self.data
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        # A sum is finite iff every term is (short of overflow past 1e308, itself a divergence): one
+        # reduction per array instead of an elementwise isfinite.
+        if not (math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())):
             raise SimulationError(f"non-finite state at t={d.time:.3f} s")
         count = self._warning_count()
         if count > self._warnings:
@@ -318,21 +344,21 @@ class RoverSim:
         """Control-link angles, rad (paper order; zeros for a rover without control links)."""
         if not self.fivebar:
             return np.zeros(4)
-        return self.data.qpos[self._link_qpos].copy()
+        return self.data.qpos[self._link_qpos]  # an index array makes a copy already
 
     def link_rates(self) -> Array:
         """Control-link angular rates, rad/s (paper order)."""
         if not self.fivebar:
             return np.zeros(4)
-        return self.data.qvel[self._link_dof].copy()
+        return self.data.qvel[self._link_dof]
 
     def link_torques(self) -> Array:
         """Torque on each control link from its servo or its spring and damper, N m."""
         if not self.fivebar:
             return np.zeros(4)
         if self.actuation == "servo":
-            return self.data.actuator_force[self._servo].copy()
-        return (self.data.qfrc_spring[self._link_dof] + self.data.qfrc_damper[self._link_dof]).copy()
+            return self.data.actuator_force[self._servo]
+        return self.data.qfrc_spring[self._link_dof] + self.data.qfrc_damper[self._link_dof]
 
     def bogie_angles(self) -> Array:
         """Bogie hinge angles relative to their parent link, rad.
@@ -340,42 +366,47 @@ class RoverSim:
         Five-bar: front/rear left, front/rear right, relative to the control links.
         Rocker-bogie: left, right, relative to the rockers.
         """
-        return self.data.qpos[self._bogie_qpos].copy()
+        return self.data.qpos[self._bogie_qpos]
 
     def overturned(self) -> bool:
         """Whether a bogie has rotated past 90 deg relative to its parent link (bogie overturn)."""
-        return bool(np.any(np.abs(self.bogie_angles()) > OVERTURN_ANGLE))
+        return any(abs(a) > OVERTURN_ANGLE for a in self.data.qpos[self._bogie_qpos].tolist())
 
     def rocker_angles(self) -> Array:
         """Rocker-bogie only: left and right rocker angles, rad (the differential keeps them opposite)."""
         if self.fivebar:
             raise ValueError("the five-bar rover has no rockers")
-        return self.data.qpos[self._rocker_qpos].copy()
+        return self.data.qpos[self._rocker_qpos]
 
     def wheel_positions(self) -> Array:
         """Wheel centres in the world, shape (6, 3), order of ``WHEELS``."""
-        return self.data.xpos[self._wheel_body].copy()
+        return self.data.xpos[self._wheel_body]
 
     def wheel_contacts(self) -> NDArray[np.bool_]:
         """Whether each wheel touches the terrain, order of ``WHEELS``."""
-        touching = np.zeros(6, dtype=bool)
+        touching = np.zeros(len(WHEELS) + 1, dtype=bool)  # the last slot collects every non-wheel geom
         d = self.data
-        for i in range(d.ncon):
-            c = d.contact[i]
-            for g in (int(c.geom1), int(c.geom2)):
-                k = self._wheel_geom_index.get(g)
-                if k is not None:
-                    touching[k] = True
-        return touching
+        if d.ncon:
+            touching[self._wheel_of_geom[d.contact.geom[: d.ncon]]] = True
+        return touching[:-1]
 
     def imu(self) -> Array:
         """The latest clean IMU reading ``[gyro(3), accel(3)]``."""
         return np.concatenate([self.data.sensordata[self._imu_gyro], self.data.sensordata[self._imu_accel]])
 
     def closure_violation(self) -> float:
-        """Largest distance between the two halves of a closure, m (0 without a closed chain)."""
-        x = self.data.site_xpos
-        return max((float(np.linalg.norm(x[a] - x[b])) for a, b in self._closure_sites), default=0.0)
+        """Largest distance between the two halves of a closure, m (0 without a closed chain).
+
+        Computed once per state (the health check of :meth:`step` computes it) and
+        cached until the next :meth:`step`, :meth:`reset` or :meth:`restore`; code
+        that writes ``data`` directly must not rely on it until then.
+        """
+        if self._closure is None:
+            x = self.data.site_xpos
+            gaps = [x[a] - x[b] for a, b in self._closure_sites]
+            # sqrt(gap . gap) is what np.linalg.norm computes for a vector, without its dispatch.
+            self._closure = max((math.sqrt(g.dot(g)) for g in gaps), default=0.0)
+        return self._closure
 
     def faces(self) -> tuple[Face, ...]:
         """The terrain's obstacle faces in world x."""
@@ -387,8 +418,8 @@ class RoverSim:
 
     def next_face(self) -> Face | None:
         """The first face that the rearmost wheel has not yet cleared by a wheel radius."""
-        x = float(self.data.xpos[self._wheel_body][:, 0].min())
-        for face in self.faces():
+        x = float(self.data.xpos[self._wheel_body, 0].min())
+        for face in self._faces:
             if face.x + WHEEL_RADIUS > x:
                 return face
         return None
