@@ -24,9 +24,10 @@ Two tables, single thread, 32 cm step, 0.7 m/s.
      Target >= 60 % of raw (moonshot 80 %).
    * ``harness episode``: ``harness.run_episode`` with the passive controller
      (the trace and every per-step read of the harness).
-   * ``env``: ``StepTraversalEnv`` (default settings) with random actions and
-     the resets they lead to (after one untimed first reset, which records the
-     run-up that later resets restore). Target >= 55 % of raw.
+   * ``env``: ``StepTraversalEnv`` (default settings) with uniform random
+     actions (drawn up front) and the resets they lead to, timed resets
+     included (after one untimed first reset, which records the run-up that
+     later resets restore). Target >= 55 % of raw.
    * ``suspension-eval``: the marginal passive episode of the CLI, in process:
      ``(T(3 episodes) - T(1 episode)) / 2``, against the raw physics of the same
      number of control steps. Target: at most 2 x raw (>= 50 %).
@@ -94,7 +95,10 @@ class Layers:
         self.passive = make("passive")
         self.env = StepTraversalEnv()
         self.env.reset(seed=0)  # untimed: records the run-up that later resets restore
-        self.env.action_space.seed(0)
+        # Random actions drawn up front: drawing them (gymnasium's Box.sample costs ~20 us) is the
+        # driver's work, not the env's, as a policy's forward pass would be.
+        self._actions = np.random.default_rng(0).uniform(-1.0, 1.0, (100_000, 4)).astype(np.float32)
+        self._action = 0
         self._env_done = False
         self._episode_steps = len(harness.run_episode(self.passive, self.scenario, 0, self.loop).trace["t"])
 
@@ -135,7 +139,8 @@ class Layers:
         for _ in range(RATIO_STEPS):
             if self._env_done:
                 env.reset()
-            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            _, _, term, trunc, _ = env.step(self._actions[self._action % len(self._actions)])
+            self._action += 1
             self._env_done = term or trunc
         return time.process_time() - t0, RATIO_STEPS
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from suspension.estimation.base import Estimator, ImuSample
+from suspension.estimation.base import Estimate, Estimator, ImuSample, update_many
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, ESTIMATORS, make_estimator
 from suspension.estimation.imu import PRESETS, ImuNoise, spec
 from suspension.estimation.kalman import (
@@ -262,3 +262,103 @@ def test_accel_tilt_reports_sensor_covariance() -> None:
     assert (out.pitch, out.roll) == pytest.approx((0.2, 0.1))
     var = (spec("bmi088").accel_sigma(HZ) / GRAVITY) ** 2
     np.testing.assert_allclose(out.covariance, np.eye(2) * var)
+
+
+# ---------------------------------------------------------------- filterpy equivalence and batching
+class _ThroughKalmanFilterObject(AttitudeKalmanFilter):
+    """The same filter stepped through filterpy's ``KalmanFilter`` object (its predict/update methods)."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        from filterpy.kalman import KalmanFilter
+
+        self._ref = KalmanFilter(dim_x=5, dim_z=2, dim_u=3)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._ref.H = self.H
+
+    def _advance(self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, dt: float) -> None:
+        kf = self._ref
+        kf.x, kf.P = self.x, self.P
+        if self._started:
+            self._set_model(dt)
+            self._u[:, 0] = (gx, gy, gz)
+            kf.predict(u=self._u, B=self._B, F=self._F, Q=self._Q)
+            self.x, self.P = kf.x, kf.P
+        self._started = True
+        if self._set_measurement(ax, ay, az):
+            kf.update(self._z, R=self._R)
+            self.x, self.P = kf.x, kf.P
+
+
+def _hard_imu(n: int, seed: int = 0) -> np.ndarray:
+    """Noisy rows that exercise every branch: tilts, turns, impacts (skipped readings) and outliers (gated)."""
+    rng = np.random.default_rng(seed)
+    rows = np.empty((n, 6))
+    for k in range(n):
+        pitch, roll = 0.3 * math.sin(0.01 * k), 0.2 * math.sin(0.007 * k)
+        rows[k, :3] = rng.normal(0.0, 0.3, 3)
+        rows[k, 3:] = _rotation(pitch, roll).T @ np.array([0.0, 0.0, GRAVITY]) + rng.normal(0.0, 0.05, 3)
+        if k % 97 < 5:
+            rows[k, 3:] += rng.normal(0.0, 12.0, 3)  # an impact: |a| far from g, some readings skipped
+        if k % 131 == 0:
+            rows[k, 3] += 3.0  # a lateral jolt with |a| near g: caught by the innovation gate
+    return rows
+
+
+@pytest.mark.parametrize("preset", ["bmi088", "mpu6050", "ideal"])
+def test_functional_filterpy_steps_equal_the_kalman_filter_object_bit_for_bit(preset: str) -> None:
+    fast, ref = AttitudeKalmanFilter(spec(preset), HZ), _ThroughKalmanFilterObject(spec(preset), HZ)
+    rows = _hard_imu(1500)
+    skipped = gated = 0
+    for row in rows:
+        a = fast.update(ImuSample(row[:3], row[3:], DT))
+        b = ref.update(ImuSample(row[:3], row[3:], DT))
+        skipped += fast._departure >= GRAVITY
+        gated += fast._R[0, 1] != 0.0
+        assert (a.pitch, a.roll, a.pitch_rate, a.roll_rate) == (b.pitch, b.roll, b.pitch_rate, b.roll_rate)
+        assert np.array_equal(a.covariance, b.covariance)
+    assert np.array_equal(fast.x, ref.x) and np.array_equal(fast.P, ref.P)
+    assert skipped > 0 and gated > 0  # both guards were exercised
+
+
+def test_update_many_equals_update_per_sample() -> None:
+    rows = _hard_imu(403, seed=1)
+    truth = Estimate(0.1, -0.2, 0.3, -0.4)
+    for name in ESTIMATORS:
+        one = make_estimator(name, imu_hz=HZ, preset="mpu6050", truth=lambda: truth)
+        many = make_estimator(name, imu_hz=HZ, preset="mpu6050", truth=lambda: truth)
+        for chunk in np.array_split(rows, 101):  # 4 rows per call, as a control period
+            for row in chunk:
+                want = one.update(ImuSample(row[:3], row[3:], DT))
+            got = many.update_many(chunk, DT)  # type: ignore[attr-defined]
+            assert (got.pitch, got.roll, got.pitch_rate, got.roll_rate) == (
+                want.pitch,
+                want.roll,
+                want.pitch_rate,
+                want.roll_rate,
+            ), name
+            assert np.array_equal(got.covariance, want.covariance), name
+        with pytest.raises(ValueError, match=r"shape \(n, 6\) with n >= 1, got \(0, 6\)"):
+            many.update_many(np.zeros((0, 6)), DT)  # type: ignore[attr-defined]
+        with pytest.raises(ValueError, match=r"got \(4, 5\)"):
+            many.update_many(np.zeros((4, 5)), DT)  # type: ignore[attr-defined]
+
+
+def test_update_many_falls_back_to_update_row_by_row() -> None:
+    class Recorder:
+        name = "recorder"
+
+        def __init__(self) -> None:
+            self.seen: list[tuple[float, float]] = []
+
+        def reset(self, *, seed: int | None = None) -> None:
+            self.seen.clear()
+
+        def update(self, sample: ImuSample) -> Estimate:
+            self.seen.append((float(sample.accel[0]), sample.dt))
+            return Estimate(float(sample.gyro[0]), 0.0, 0.0, 0.0)
+
+    rec = Recorder()
+    rows = np.arange(18, dtype=float).reshape(3, 6)
+    est = update_many(rec, rows, DT)
+    assert rec.seen == [(3.0, DT), (9.0, DT), (15.0, DT)]
+    assert est.pitch == 12.0  # the last row's

@@ -136,3 +136,50 @@ def test_restore_refuses_a_snapshot_of_another_model():
     rocker = RoverSim(StepTerrain(height=0.25), actuation="passive", rover="rocker-bogie")
     with pytest.raises(ValueError, match="different sizes"):
         rocker.restore(snap)
+
+
+def _contacts_by_scan(sim):
+    """Which wheels touch anything: a plain scan of MuJoCo's contact list by geom name."""
+    from suspension.sim.scene import WHEELS
+
+    names = set()
+    for i in range(sim.data.ncon):
+        c = sim.data.contact[i]
+        names.update(sim.model.geom(int(g)).name for g in (c.geom1, c.geom2))
+    return np.array([w in names for w in WHEELS])
+
+
+def test_wheel_contacts_match_a_scan_of_the_contact_list():
+    sim = RoverSim(StepTerrain(height=0.32, approach=0.5), actuation="passive")
+    seen = set()
+    for _ in range(250):  # climbs the step: wheels leave and regain the ground
+        sim.step(None, 0.7)
+        got = sim.wheel_contacts()
+        assert np.array_equal(got, _contacts_by_scan(sim))
+        seen.add(tuple(got))
+    assert len(seen) > 2 and (True,) * 6 in seen  # not a constant: the check saw wheels off the ground
+
+
+def test_closure_violation_is_that_of_the_current_state():
+    def fresh(sim):
+        x = sim.data.site_xpos
+        return max(float(np.linalg.norm(x[a] - x[b])) for a, b in sim._closure_sites)
+
+    sim = RoverSim(StepTerrain(height=0.32, approach=0.5), actuation="passive")
+    at_rest = sim.closure_violation()
+    assert at_rest == fresh(sim)
+    values = []
+    for _ in range(120):
+        sim.step(None, 0.7)
+        values.append(sim.closure_violation())
+        assert values[-1] == fresh(sim)  # bit for bit what np.linalg.norm gives
+    assert len(set(values)) > 100  # a new value every step, not a stale cache
+    snap = sim.snapshot()
+    sim.step(None, 0.7)
+    sim.restore(snap)
+    assert sim.closure_violation() == values[-1]
+    sim.reset()
+    assert sim.closure_violation() == at_rest
+    rocker = RoverSim(StepTerrain(height=0.0), actuation="passive", rover="rocker-bogie")
+    rocker.step(None, 0.7)
+    assert rocker.closure_violation() == 0.0

@@ -197,6 +197,7 @@ class ImuNoise:
         self._white = np.array([s.gyro_sigma(rate_hz)] * 3 + [s.accel_sigma(rate_hz)] * 3)
         self._turn_on = np.array([s.gyro_bias] * 3 + [s.accel_bias] * 3)
         self._step = np.array([s.gyro_bias_walk] * 3 + [s.accel_bias_walk] * 3) * math.sqrt(dt)
+        self._ideal = s.is_ideal  # read on every corrupt() call
         self._rng = np.random.default_rng(0)
         self.bias = np.zeros(6)
         """Current bias of each channel (turn-on plus walk), same units as the readings."""
@@ -212,7 +213,7 @@ class ImuNoise:
         out = np.array(clean, dtype=float, copy=True)
         if out.ndim != 2 or out.shape[1] != 6:
             raise ValueError(f"IMU samples must have shape (n, 6), got {out.shape}")
-        if self.spec.is_ideal:
+        if self._ideal:
             return out
         n = out.shape[0]
         # One row of 12 normals per sample (walk, then white), drawn row-major: the realisation does not

@@ -132,6 +132,8 @@ class RoverSim:
         self.rover = rover
         self.model = build_model(self.terrain, self.physics, actuation=actuation, payload_kg=payload_kg, rover=rover)
         self.data = mujoco.MjData(self.model)
+        # A view into MjData's warning counters (the data object lives as long as the sim), read every step.
+        self._warning_number = self.data.warning.number
         m = self.model
         self._key = m.key("home").id
         self._chassis = m.body("chassis").id
@@ -284,7 +286,7 @@ class RoverSim:
         return getattr(self, "_targets", np.zeros(4))
 
     def _warning_count(self) -> int:
-        return int(self.data.warning.number.sum())
+        return int(self._warning_number.sum())
 
     def _check_health(self) -> None:
         d = self.data
@@ -418,7 +420,7 @@ class RoverSim:
 
     def next_face(self) -> Face | None:
         """The first face that the rearmost wheel has not yet cleared by a wheel radius."""
-        x = float(self.data.xpos[self._wheel_body, 0].min())
+        x = min(self.data.xpos[self._wheel_body, 0].tolist())
         for face in self._faces:
             if face.x + WHEEL_RADIUS > x:
                 return face
