@@ -286,13 +286,13 @@ class RoverSim:
         return getattr(self, "_targets", np.zeros(4))
 
     def _warning_count(self) -> int:
-        return int(self._warning_number.sum())
+        return sum(self._warning_number.tolist())  # 8 counters: cheaper as Python ints than a numpy reduction
 
     def _check_health(self) -> None:
         d = self.data
-        # A sum is finite iff every term is (short of overflow past 1e308, itself a divergence): one
-        # reduction per array instead of an elementwise isfinite.
-        if not (math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())):
+        # A sum is finite iff every term is (short of overflow past 1e308, itself a divergence); summing
+        # the Python floats of these short vectors costs less than a numpy reduction, every step.
+        if not (math.isfinite(sum(d.qpos.tolist())) and math.isfinite(sum(d.qvel.tolist()))):
             raise SimulationError(f"non-finite state at t={d.time:.3f} s")
         count = self._warning_count()
         if count > self._warnings:
