@@ -22,6 +22,9 @@ Two tables, single thread, 32 cm step, 0.7 m/s.
    * ``closed loop``: ``ClosedLoop.step`` (passive) on the default scenario's
      plant and IMU (bmi088 noise, the Kalman filter), observation included.
      Target >= 60 % of raw (moonshot 80 %).
+   * ``closed loop, no KF``: the same with the ``accel_tilt`` estimator (one
+     tilt per control period): what the loop costs without the filter, the
+     bound that any speed-up of the filter can approach.
    * ``harness episode``: ``harness.run_episode`` with the passive controller
      (the trace and every per-step read of the harness).
    * ``env``: ``StepTraversalEnv`` (default settings) with uniform random
@@ -29,7 +32,7 @@ Two tables, single thread, 32 cm step, 0.7 m/s.
      included (after one untimed first reset, which records the run-up that
      later resets restore). Target >= 55 % of raw.
    * ``suspension-eval``: the marginal passive episode of the CLI, in process:
-     ``(T(3 episodes) - T(1 episode)) / 2``, against the raw physics of the same
+     ``(T(4 episodes) - T(1 episode)) / 3``, against the raw physics of the same
      number of control steps. Target: at most 2 x raw (>= 50 %).
 
 Exits 1 if any target is missed.
@@ -55,6 +58,7 @@ from suspension.controllers import make
 from suspension.envs import StepTraversalEnv
 from suspension.evaluation import cli, harness
 from suspension.evaluation.scenario import Scenario
+from suspension.loop import ClosedLoop
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.sim.terrain import StepTerrain
@@ -91,6 +95,8 @@ class Layers:
     def __init__(self) -> None:
         self.scenario = Scenario()
         self.loop = harness.make_loop(self.scenario, "passive")
+        plain = RoverSim(self.scenario.terrain(), self.scenario.plant(), actuation="passive")
+        self.tilt_loop = ClosedLoop(plain, imu_noise=self.scenario.imu_noise, estimator="accel_tilt")
         self.sim = self.loop.sim
         self.passive = make("passive")
         self.env = StepTraversalEnv()
@@ -120,8 +126,8 @@ class Layers:
             sim.step(None, self.scenario.speed)
         return time.process_time() - t0, RATIO_STEPS
 
-    def closed_loop(self) -> tuple[float, int]:
-        loop = self.loop
+    def closed_loop(self, loop: ClosedLoop | None = None) -> tuple[float, int]:
+        loop = loop or self.loop
         loop.reset(seed=0, speed=self.scenario.speed)
         t0 = time.process_time()
         for _ in range(RATIO_STEPS):
@@ -146,7 +152,7 @@ class Layers:
 
     def cli_marginal(self) -> tuple[float, int]:
         times = []
-        for episodes in (1, 3):
+        for episodes in (1, 4):
             out = io.StringIO()
             t0 = time.process_time()
             with contextlib.redirect_stdout(out):
@@ -154,7 +160,7 @@ class Layers:
             times.append(time.process_time() - t0)
             if code != 0:
                 raise RuntimeError(f"suspension-eval {' '.join(EVAL_ARGS)} exited {code}")
-        return (times[1] - times[0]) / 2.0, self._episode_steps
+        return (times[1] - times[0]) / 3.0, self._episode_steps
 
 
 def ratios(rounds: int) -> dict[str, list[float]]:
@@ -163,6 +169,7 @@ def ratios(rounds: int) -> dict[str, list[float]]:
     measured: dict[str, Callable[[], tuple[float, int]]] = {
         "sim": layers.sim_step,
         "closed loop": layers.closed_loop,
+        "closed loop, no KF": lambda: layers.closed_loop(layers.tilt_loop),
         "harness episode": layers.episode,
         "env": layers.env_steps,
         "suspension-eval": layers.cli_marginal,
