@@ -75,7 +75,10 @@ def test_out_writes_json_traces_with_units_and_plots(capsys, tmp_path):
     code, _, _ = run(capsys, "--out", str(out_dir))
     assert code == 0
     names = sorted(p.relative_to(out_dir).as_posix() for p in out_dir.rglob("*") if p.is_file())
-    assert names == ["links.png", "pitch.png", "results.json", "speed.png", "traces/passive_seed0.csv"]
+    assert names == [
+        "links.png", "phases.md", "phases.png", "pitch.png", "results.json", "speed.png", "traces/passive_seed0.csv"
+    ]
+    assert "| passive | middle |" in (out_dir / "phases.md").read_text()
     assert (out_dir / "pitch.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lines = (out_dir / "traces/passive_seed0.csv").read_text().splitlines()
     header = lines[0].split(",")
