@@ -51,6 +51,7 @@ from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SimulationError
 from suspension.sim.scene import ROVERS
 from suspension.task import terrains
+from suspension.task.perception import PRESETS as PERCEPTION_PRESETS
 from suspension.task.rules import PITCH_LIMIT_DEG
 from suspension.task.scenario import Scenario
 
@@ -129,6 +130,12 @@ def _scenario_flags(p: argparse.ArgumentParser, *, terrain: bool = True, seed_he
     g.add_argument("--payload-kg", type=_float, default=0.0, metavar="KG", help="payload on the chassis, kg")
     g.add_argument("--imu-noise", default=Scenario.imu_noise, choices=PRESETS, help="IMU noise preset")
     g.add_argument("--estimator", default=Scenario.estimator, choices=list(ESTIMATORS), help="attitude estimator")
+    g.add_argument(
+        "--perception",
+        default=Scenario.perception,
+        choices=PERCEPTION_PRESETS,
+        help="terrain perception (ideal: the map's exact distance and height)",
+    )
     g.add_argument(
         "--spring-rate",
         type=_float,
@@ -330,6 +337,7 @@ def _scenario(args: argparse.Namespace, **fixed: Any) -> Scenario:
         "payload_kg": args.payload_kg,
         "imu_noise": args.imu_noise,
         "estimator": args.estimator,
+        "perception": args.perception,
         "spring_rate": args.spring_rate,
         "seed": args.seed,
     }

@@ -140,7 +140,11 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         row[col["contact_fl"] : col["contact_rr"] + 1] = sim.wheel_contacts()
         row[col["closure_violation"]] = sim.closure_violation()
         row[col["ctrl_time"]] = ctrl_time
-        row[col["front_axle_x"]] = wheels[[0, 3], 0].max()
+        row[col["front_axle_x"]] = max(wheels[0, 0], wheels[3, 0])
+        row[col["middle_axle_x"]] = max(wheels[1, 0], wheels[4, 0])
+        row[col["rear_axle_x"]] = max(wheels[2, 0], wheels[5, 0])
+        row[col["distance_est"]], row[col["height_est"]] = obs.distance, obs.obstacle_height
+        row[col["distance_true"]], row[col["height_true"]] = loop.terrain_truth()
         qpos[n] = sim.data.qpos
         if rules.flipped(truth.pitch, truth.roll):
             outcome = "flipped"

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from suspension.settings import check_choice
+from suspension.sim.scene import WHEEL_RADIUS
 from suspension.task.rules import OUTCOMES, PITCH_LIMIT_DEG
 from suspension.types import Array
 
@@ -56,6 +57,12 @@ TRACE_COLUMNS = (
     "closure_violation",
     "ctrl_time",
     "front_axle_x",
+    "middle_axle_x",
+    "rear_axle_x",
+    "distance_est",
+    "distance_true",
+    "height_est",
+    "height_true",
 )
 """Columns of a trace in memory; angles in rad, lengths in m, torques in N m, times in s."""
 
@@ -75,6 +82,12 @@ TRACE_UNITS: dict[str, tuple[str, float]] = {
     "closure_violation": ("mm", 1e3),
     "ctrl_time": ("us", 1e6),
     "front_axle_x": ("m", 1.0),
+    "middle_axle_x": ("m", 1.0),
+    "rear_axle_x": ("m", 1.0),
+    "distance_est": ("m", 1.0),
+    "distance_true": ("m", 1.0),
+    "height_est": ("m", 1.0),
+    "height_true": ("m", 1.0),
 }
 """Unit written into each trace CSV header (``pitch_true_deg``) and the factor from the in-memory value.
 
@@ -112,6 +125,12 @@ METRICS = {
     "est_roll_rms_err_deg": "estimator roll RMS error, deg",
     "est_pitch_peak_err_deg": "estimator pitch peak error, deg",
     "est_roll_peak_err_deg": "estimator roll peak error, deg",
+    "perc_distance_rms_err_cm": "terrain perception: distance-to-face RMS error over the last 2.5 m of "
+    "the approach (to the front wheels' arrival), cm",
+    "perc_height_rms_err_cm": "terrain perception: face-height RMS error over the approach, cm",
+    "perc_distance_arrival_err_cm": "terrain perception: distance RMS error at the moments the front, middle "
+    "and rear wheels reach the face, cm",
+    "perc_height_arrival_err_cm": "terrain perception: largest |height error| at those moments, cm",
     "outcome": "how the episode ended: crossed, stalled (held at a face), flipped, overturned or timeout",
     "failure": "a failed episode's outcome and the wheels held, e.g. 'stalled (rear wheels at the face)'",
 }
@@ -127,12 +146,53 @@ def _rms(x: Array) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
 
 
+PERCEPTION_WINDOW = 2.5
+"""Distance to the face, m, from which the approach's perception error is counted."""
+
+
+def _arrivals(trace: Mapping[str, Array], face_x: float) -> list[int]:
+    """Trace indices at which the front, middle and rear axles first come within a wheel radius of the face."""
+    out = []
+    for col in ("front_axle_x", "middle_axle_x", "rear_axle_x"):
+        reached = np.flatnonzero(trace[col] >= face_x - WHEEL_RADIUS)
+        if len(reached):
+            out.append(int(reached[0]))
+    return out
+
+
+def perception_errors(trace: Mapping[str, Array], face_x: float | None) -> dict[str, float]:
+    """The terrain perception's errors (estimate minus truth, cm): RMS over the approach, and at the wheels' arrivals.
+
+    The approach runs from the chassis centre coming within :data:`PERCEPTION_WINDOW`
+    of the face (beyond it a controller acts on nothing; the scan may not reach it yet)
+    to the front wheels' arrival; an arrival is an axle coming within a wheel radius of
+    the face. Without a face
+    every figure is NaN (nothing to perceive).
+    """
+    nan = {k: math.nan for k in ("distance_rms", "height_rms", "distance_arrival", "height_arrival")}
+    if face_x is None:
+        return nan
+    d_err = (trace["distance_est"] - trace["distance_true"]) * 100.0
+    h_err = (trace["height_est"] - trace["height_true"]) * 100.0
+    arrivals = _arrivals(trace, face_x)
+    end = arrivals[0] + 1 if arrivals else len(d_err)
+    near = np.flatnonzero(trace["distance_true"][:end] <= PERCEPTION_WINDOW)
+    approach = slice(int(near[0]) if len(near) else end, end)
+    at = np.array(arrivals, dtype=int)
+    return {
+        "distance_rms": _rms(d_err[approach]),
+        "height_rms": _rms(h_err[approach]),
+        "distance_arrival": _rms(d_err[at]) if len(at) else math.nan,
+        "height_arrival": float(np.max(np.abs(h_err[at]))) if len(at) else math.nan,
+    }
+
+
 def traversal_window(trace: Mapping[str, Array], face_x: float | None, cross_index: int | None) -> slice:
     """Indices from the front wheels reaching the face to crossing."""
     n = len(trace["t"])
     if face_x is None:
         return slice(0, n)
-    reached = np.flatnonzero(trace["front_axle_x"] >= face_x - 0.15)
+    reached = np.flatnonzero(trace["front_axle_x"] >= face_x - WHEEL_RADIUS)
     start = int(reached[0]) if len(reached) else n
     stop = cross_index + 1 if cross_index is not None else n
     return slice(start, max(start, stop))
@@ -169,6 +229,7 @@ def episode_metrics(
     ctrl_us = trace["ctrl_time"] * 1e6
     pitch_err = trace["pitch_est"] - pitch
     roll_err = trace["roll_est"] - trace["roll_true"]
+    perc = perception_errors(trace, face_x)
     return {
         "success": bool(crossed and not flipped and not overturned),
         "crossed": bool(crossed),
@@ -195,6 +256,10 @@ def episode_metrics(
         "est_roll_rms_err_deg": deg(_rms(roll_err)),
         "est_pitch_peak_err_deg": deg(float(np.max(np.abs(pitch_err)))),
         "est_roll_peak_err_deg": deg(float(np.max(np.abs(roll_err)))),
+        "perc_distance_rms_err_cm": perc["distance_rms"],
+        "perc_height_rms_err_cm": perc["height_rms"],
+        "perc_distance_arrival_err_cm": perc["distance_arrival"],
+        "perc_height_arrival_err_cm": perc["height_arrival"],
         "outcome": outcome,
         "failure": "" if outcome == "crossed" else (failure or outcome),
     }

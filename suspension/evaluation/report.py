@@ -53,6 +53,7 @@ WIDE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("peak torque N m", "peak_link_torque_nm", "mean"),
     (">20 deg", "exceeded_20deg", "rate"),
     ("est err deg", "est_pitch_rms_err_deg", "mean"),
+    ("terrain err cm", "perc", "perc"),
     ("ctrl us p50/p99", "ctrl", "ctrl"),
 )
 
@@ -77,6 +78,9 @@ def _cell(res: ControllerResult, summary: Mapping[str, Mapping[str, float]], met
         return f"{_fmt(s['mean'])} [{_fmt(s['min'])}-{_fmt(s['max'])}]"
     if kind == "speed":
         return f"{_fmt(summary['speed_mean_ms']['mean'])}/{_fmt(summary['speed_min_ms']['mean'])}"
+    if kind == "perc":  # approach RMS / RMS at the wheels' arrivals
+        approach, arrival = summary["perc_distance_rms_err_cm"]["mean"], summary["perc_distance_arrival_err_cm"]["mean"]
+        return f"{_fmt(approach, 1)}/{_fmt(arrival, 1)}"
     if kind == "ctrl":
         return f"{_fmt(summary['ctrl_time_median_us']['mean'], 0)}/{_fmt(summary['ctrl_time_p99_us']['mean'], 0)}"
     return _fmt(summary[metric]["mean"])
@@ -121,7 +125,7 @@ def settings_lines(scenario: Scenario, episodes: int) -> list[str]:
     return [
         f"scenario: {scenario.caption()}, rover {scenario.rover}, approach {scenario.approach:.2f} m, "
         f"speed {scenario.speed:.2f} m/s, payload {scenario.payload_kg:.1f} kg, imu {scenario.imu_noise} "
-        f"({scenario.estimator}), "
+        f"({scenario.estimator}), terrain perception {scenario.perception}, "
         f"seeds {scenario.seed}..{scenario.seed + episodes - 1}, time limit {scenario.limit():.1f} s",
         f"plant: timestep {p.timestep * 1e3:.2f} ms {p.integrator}, {p.cone} cone, friction {p.friction:g} "
         f"(torsional {p.torsional_friction:g}, rolling {p.rolling_friction:g}), contact solref "

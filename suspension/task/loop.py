@@ -20,6 +20,7 @@ from suspension.estimation.factory import DEFAULT_ESTIMATOR, make_estimator
 from suspension.estimation.imu import ImuNoise
 from suspension.sim.rover import RoverSim
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
+from suspension.task.perception import TerrainPerception
 from suspension.types import Array
 
 if TYPE_CHECKING:
@@ -35,6 +36,7 @@ class ClosedLoop:
         *,
         imu_noise: str = "ideal",
         estimator: str = DEFAULT_ESTIMATOR,
+        perception: str = "ideal",
     ) -> None:
         """Wire the sim to an IMU noise model and an estimator.
 
@@ -42,6 +44,8 @@ class ClosedLoop:
             sim: The rover simulation.
             imu_noise: IMU noise preset name.
             estimator: Estimator name.
+            perception: Terrain-perception preset (:data:`suspension.task.perception.PRESETS`):
+                ``ideal`` hands over the map's exact distance and height, as the paper did.
         """
         self.sim = sim
         hz = sim.physics.imu_hz
@@ -50,6 +54,9 @@ class ClosedLoop:
         self._dt_imu = 1.0 / hz
         self.control_dt = sim.physics.control_dt
         self._per_control = sim.physics.imu_per_control
+        self.perception = TerrainPerception(perception)
+        self.terrain_estimate: tuple[float, float] = (NO_OBSTACLE_DISTANCE, 0.0)
+        """The perceived (distance to the next face, its height), m, of the latest step."""
         self.speed = 0.7
         self.estimate = self.truth()
         self.last_imu = np.zeros((sim.physics.imu_per_control, 6))
@@ -64,12 +71,31 @@ class ClosedLoop:
         clean = self.sim.imu()[None, :]
         self.last_imu = self.noise.corrupt(clean)
         self.estimate = update_many(self.estimator, self.last_imu, self._dt_imu)
+        # Its own stream: the same seed must not give the IMU and the scan the same random draws.
+        scan_seed = None if seed is None else int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
+        self.perception.reset(seed=scan_seed)
+        self._perceive(0.0)
         return self.observation()
 
     def step(self, targets: Array | None) -> Observation:
         """Apply ``targets`` for one control period and return the next observation."""
         self.sense(self.sim.step(targets, self.speed).imu)
+        self._perceive(self.control_dt)
         return self.observation()
+
+    def _perceive(self, dt: float) -> None:
+        """Advance the terrain perception by ``dt`` (exact perception is read on demand instead)."""
+        if not self.perception.spec.exact:
+            est = self.estimate
+            self.terrain_estimate = self.perception.update(self.sim, est.pitch, est.roll, dt)
+
+    def terrain_truth(self) -> tuple[float, float]:
+        """The true (distance from the chassis centre to the next face, its height), m (50 and 0 if none)."""
+        x = float(self.sim.chassis_position()[0])
+        face = self.sim.next_face()
+        distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
+        height = face.height if face is not None else 0.0
+        return distance, height
 
     def sense(self, clean: Array) -> None:
         """Corrupt clean IMU samples, shape (n, 6), and feed them to the estimator in order.
@@ -94,10 +120,8 @@ class ClosedLoop:
     def observation(self) -> Observation:
         """What a controller sees now: the estimate, the terrain ahead and the encoders."""
         est = self.estimate
-        x = float(self.sim.chassis_position()[0])
-        face = self.sim.next_face()
-        distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
-        height = face.height if face is not None else 0.0
+        # Exact perception reads the map now (so a restored or replayed state is seen at once).
+        distance, height = self.terrain_truth() if self.perception.spec.exact else self.terrain_estimate
         return Observation(
             t=self.sim.time,
             pitch=est.pitch,
@@ -128,4 +152,6 @@ def build_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> C
         payload_kg=scenario.payload_kg,
         rover=scenario.rover,
     )
-    return ClosedLoop(sim, imu_noise=scenario.imu_noise, estimator=scenario.estimator)
+    return ClosedLoop(
+        sim, imu_noise=scenario.imu_noise, estimator=scenario.estimator, perception=scenario.perception
+    )

@@ -21,6 +21,7 @@ from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SPEED_RANGE
 from suspension.sim.scene import PAYLOAD_RANGE, ROVERS, front_axle_x
 from suspension.sim.terrain import APPROACH_RANGE, ROUGHNESS_RANGE, STEP_HEIGHT_RANGE, Terrain
+from suspension.task.perception import PRESETS as PERCEPTION_PRESETS
 from suspension.task.rules import PAPER_STEPS
 from suspension.task.terrains import get as terrain_entry
 
@@ -49,6 +50,9 @@ class Scenario:
     """IMU noise preset."""
     estimator: str = DEFAULT_ESTIMATOR
     """Attitude estimator that turns the IMU into what controllers see."""
+    perception: str = "ideal"
+    """Terrain perception: ``ideal`` (the map's exact distance and height, the paper's assumption),
+    ``lidar`` or ``stereo`` (a simulated scan line with wheel odometry, :mod:`suspension.task.perception`)."""
     spring_rate: float = PhysicsSettings.spring_rate
     """Passive torsion spring rate, N m/rad (only the passive suspension uses it)."""
     seed: int = 0
@@ -70,6 +74,7 @@ class Scenario:
         check_range("payload", self.payload_kg, *PAYLOAD_RANGE, unit="kg")
         check_choice("imu noise", self.imu_noise, PRESETS)
         check_choice("estimator", self.estimator, ESTIMATORS)
+        check_choice("perception", self.perception, PERCEPTION_PRESETS)
         check_range("seed", self.seed, 0, 2**31 - 1)
         if self.time_limit is not None:
             check_range("time limit", self.time_limit, 0.1, 600.0, unit="s")
