@@ -114,6 +114,62 @@ def failure_lines(results: Sequence[ControllerResult]) -> list[str]:
     ]
 
 
+def statistics(results: Sequence[ControllerResult], metric: str = "peak_pitch_deg") -> dict[str, Any]:
+    """Per controller the success rate (Wilson) and the metric's mean (bootstrap), and every paired difference."""
+    from suspension.evaluation import stats
+
+    per: dict[str, Any] = {}
+    for r in results:
+        ok = [e for e in r.episodes if e.metrics["success"]]
+        rate = stats.wilson(len(ok), len(r.episodes))
+        mean = stats.mean_interval([float(e.metrics[metric]) for e in ok])
+        per[r.controller] = {
+            "success": {"rate": rate.mean, "low": rate.low, "high": rate.high, "n": rate.n},
+            metric: {"mean": mean.mean, "low": mean.low, "high": mean.high, "n": mean.n},
+        }
+    by_seed = {r.controller: {e.seed: e.metrics for e in r.episodes} for r in results}
+    pairs = [
+        {
+            "a": p.a,
+            "b": p.b,
+            "metric": p.metric,
+            "mean": p.difference.mean,
+            "low": p.difference.low,
+            "high": p.difference.high,
+            "n": p.difference.n,
+            "excluded": p.excluded,
+            "verdict": p.verdict,
+        }
+        for p in stats.all_pairs(by_seed, metric)
+    ]
+    return {"confidence": stats.CONFIDENCE, "metric": metric, "controllers": per, "paired": pairs}
+
+
+def statistics_lines(results: Sequence[ControllerResult], *, markdown: bool = False) -> list[str]:
+    """The statistics as text: success and mean with 95% intervals, then the paired differences."""
+    if not results or max(len(r.episodes) for r in results) < 2:
+        return []
+    doc = statistics(results)
+    bar = "- " if markdown else ""
+    lines = [
+        f"{bar}95% intervals: crossed (Wilson), peak pitch mean over crossing episodes (bootstrap, BCa):",
+    ]
+    for name, s in doc["controllers"].items():
+        rate, pk = s["success"], s["peak_pitch_deg"]
+        mean = f"{pk['mean']:.2f} [{pk['low']:.2f}, {pk['high']:.2f}] deg" if pk["n"] else "-"
+        lines.append(
+            f"{bar}  {name}: crossed {rate['rate'] * 100:.0f}% [{rate['low'] * 100:.0f}, {rate['high'] * 100:.0f}], "
+            f"peak pitch {mean}"
+        )
+    if doc["paired"]:
+        lines.append(f"{bar}paired peak-pitch differences on the same seeds (a - b, deg, seeds both crossed):")
+        for p in doc["paired"]:
+            diff = f"{p['mean']:+.2f} [{p['low']:+.2f}, {p['high']:+.2f}]" if p["n"] else "-"
+            dropped = f", {p['excluded']} seeds dropped (a failure)" if p["excluded"] else ""
+            lines.append(f"{bar}  {p['a']} - {p['b']}: {diff} over {p['n']}{dropped}: {p['verdict']}")
+    return lines
+
+
 def figures_note() -> str:
     """What the figures are taken over (printed under every table)."""
     return "figures over the episodes that crossed; crossed and failures count every episode"
@@ -147,7 +203,7 @@ def format_table(
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     n = len(results[0].episodes) if results else 0
     notes = [figures_note(), *failure_lines(results)]
-    return "\n".join([*lines, "", *notes, *settings_lines(scenario, n)])
+    return "\n".join([*lines, "", *notes, *statistics_lines(results), *settings_lines(scenario, n)])
 
 
 def format_markdown(
@@ -158,8 +214,10 @@ def format_markdown(
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     n = len(results[0].episodes) if results else 0
-    notes = [figures_note(), *failure_lines(results), *settings_lines(scenario, n)]
-    return "\n".join([*lines, "", *(f"- {s}" for s in notes)])
+    notes = [figures_note(), *failure_lines(results)]
+    stats_md = statistics_lines(results, markdown=True)
+    captions = [f"- {s}" for s in settings_lines(scenario, n)]
+    return "\n".join([*lines, "", *(f"- {s}" for s in notes), *stats_md, *captions])
 
 
 def _clean(x: Any) -> Any:
@@ -182,6 +240,7 @@ def to_json_document(
         "floor_deg": floor_deg,
         "metrics": METRICS,
         "summary_over": "summary: outcome rates over every episode, every other metric over crossing episodes only",
+        "statistics": statistics(results),
         "controllers": {
             r.controller: {
                 "outcomes": r.outcomes,
