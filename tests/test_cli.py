@@ -29,7 +29,8 @@ def test_json_schema_is_stable(capsys):
     code, out, _ = run(capsys, "--format", "json")
     assert code == 0
     doc = json.loads(out)
-    assert set(doc) == {"schema_version", "scenario", "floor_deg", "metrics", "summary_over", "statistics", "controllers"}
+    keys = {"schema_version", "scenario", "floor_deg", "metrics", "summary_over", "statistics", "controllers"}
+    assert set(doc) == keys
     assert doc["statistics"]["controllers"]["passive"]["success"]["n"] == 1
     assert doc["schema_version"] == 2
     assert doc["scenario"]["step_height"] == 0.2 and doc["scenario"]["terrain"] == "step"
