@@ -1,5 +1,6 @@
 """suspension-eval: subcommands, formats, outputs, failures shown as failures, bad input, the baseline check."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -78,7 +79,13 @@ def test_out_writes_json_traces_with_units_and_plots(capsys, tmp_path):
     assert code == 0
     names = sorted(p.relative_to(out_dir).as_posix() for p in out_dir.rglob("*") if p.is_file())
     assert names == [
-        "links.png", "phases.md", "phases.png", "pitch.png", "results.json", "speed.png", "traces/passive_seed0.csv"
+        "links.png",
+        "phases.md",
+        "phases.png",
+        "pitch.png",
+        "results.json",
+        "speed.png",
+        "traces/passive_seed0.csv",
     ]
     assert "| passive | middle |" in (out_dir / "phases.md").read_text()
     assert (out_dir / "pitch.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -316,9 +323,38 @@ def test_baseline_check_passes_on_truth_and_fails_when_tightened(capsys, tmp_pat
     out = capsys.readouterr().out
     assert "WORSE" in out and "| passive | 0.20 |" in out
 
+    small_baseline(path, tighten=-2.0)  # the code got better than its table: flagged, so the table tracks it
+    assert check(path) == 1
+    assert "BETTER: update the baseline" in capsys.readouterr().out
+
     small_baseline(path, successes=0)
     assert check(path) == 1
     assert "SUCCESS CHANGED" in capsys.readouterr().out
+
+
+def test_each_rows_tolerance_comes_from_its_seed_spread():
+    from suspension.evaluation.harness import ControllerResult, Episode
+
+    def result(peaks):
+        eps = [
+            Episode(i, {}, {**{k: 1.0 for k in METRICS}, "success": True, "peak_pitch_deg": p, "outcome": "crossed"})
+            for i, p in enumerate(peaks)
+        ]
+        return ControllerResult("x", eps)
+
+    tight = bl.Row.from_result(result([15.0, 15.0, 15.0]), 0.32)
+    wide = bl.Row.from_result(result([13.0, 15.0, 17.0, 14.0, 16.0]), 0.32)
+    assert tight.tolerance_deg == bl.MIN_TOLERANCE_DEG
+    assert wide.tolerance_deg == pytest.approx(2.0 * np.std([13, 15, 17, 14, 16], ddof=1) / np.sqrt(5), abs=1e-4)
+    base = [wide]
+    assert (
+        bl.compare(base, [dataclasses.replace(wide, peak_pitch_deg=15.0 + 0.9 * wide.tolerance_deg)], 0.5)[0].status
+        == "ok"
+    )
+    assert (
+        bl.compare(base, [dataclasses.replace(wide, peak_pitch_deg=15.0 + 1.1 * wide.tolerance_deg)], 0.5)[0].status
+        == "WORSE"
+    )
 
 
 def test_baseline_flags_a_controller_without_a_row(capsys, tmp_path):

@@ -181,6 +181,7 @@ def evaluate(
     episodes: int = 1,
     on_episode: Callable[[Episode], None] | None = None,
     controller_kwargs: dict[str, Any] | None = None,
+    world: Callable[[Scenario, int], Scenario] | None = None,
 ) -> ControllerResult:
     """Run ``episodes`` seeded episodes of one controller on one scenario.
 
@@ -190,14 +191,18 @@ def evaluate(
         episodes: Number of episodes.
         on_episode: Called after each episode (progress reporting).
         controller_kwargs: Passed to the registry factory when ``controller`` is a name.
+        world: The episode's world from the scenario and its seed (a protocol's ``world``); default:
+            the scenario itself, every seed (the paper's world).
     """
     ctrl = make(controller, **(controller_kwargs or {})) if isinstance(controller, str) else controller
     loop: ClosedLoop | None = None
+    built: Scenario | None = None
     result = ControllerResult(controller=label(ctrl), actuation=ctrl.actuation)
     for seed in seeds(scenario, episodes):
-        if loop is None or loop.sim.terrain != scenario.build_terrain(seed):
-            loop = build_loop(scenario, ctrl.actuation, seed)
-        ep = run_episode(ctrl, scenario, seed, loop)
+        scen = scenario if world is None else world(scenario, seed)
+        if loop is None or scen != built or loop.sim.terrain != scen.build_terrain(seed):
+            loop, built = build_loop(scen, ctrl.actuation, seed), scen
+        ep = run_episode(ctrl, scen, seed, loop)
         result.episodes.append(ep)
         if on_episode is not None:
             on_episode(ep)
