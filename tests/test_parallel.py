@@ -1,6 +1,7 @@
 """Serial, local processes and Ray give the same numbers for the same seeds."""
 
 import importlib.util
+import json
 
 import pytest
 
@@ -73,3 +74,17 @@ def test_sweep_out_of_range_value_is_refused_before_running(capsys, tmp_path):
     assert code == 2
     assert "step height=0.5 is out of range: allowed 0 to 0.45 m" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_run_with_jobs_gives_the_serial_numbers(capsys, tmp_path):
+    args = ["run", "--controller", "passive", "--episodes", "3", "--step-height", "0.1", "--format", "json"]
+    assert main([*args, "--no-progress", "--no-floor"]) == 0
+    serial = json.loads(capsys.readouterr().out)
+    assert main([*args, "--no-progress", "--no-floor", "--jobs", "2", "--out", str(tmp_path / "o")]) == 0
+    parallel = json.loads(capsys.readouterr().out)
+    strip = lambda doc: [  # noqa: E731
+        {k: v for k, v in e["metrics"].items() if not k.startswith("ctrl_time")}
+        for e in doc["controllers"]["passive"]["episodes"]
+    ]
+    assert strip(serial) == strip(parallel)
+    assert len(list((tmp_path / "o" / "traces").iterdir())) == 3  # the traces came back from the workers

@@ -193,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     _controller_flags(run)
     _scenario_flags(run)
     run.add_argument("--episodes", type=_int, default=3, help="episodes per controller")
+    run.add_argument("--jobs", type=_int, default=1, help="parallel worker processes (the same numbers as serial)")
     run.add_argument("--format", default="table", choices=FORMATS, help="output format")
     run.add_argument("--wide", action="store_true", help="every metric in the table (default: the 120-column set)")
     run.add_argument("--out", type=_path, metavar="DIR", help="write results.json, trace CSVs and plots here")
@@ -444,16 +445,42 @@ def compute_floor(scenario: Scenario) -> float | None:
 
 
 def _evaluate_all(
-    controllers: Sequence[str], scenario: Scenario, episodes: int, kwargs: dict[str, dict[str, Any]], progress: bool
+    controllers: Sequence[str],
+    scenario: Scenario,
+    episodes: int,
+    kwargs: dict[str, dict[str, Any]],
+    progress: bool,
+    *,
+    jobs: int = 1,
+    backend: str = "local",
+    ray_address: str | None = None,
+    keep: bool = True,
 ) -> list[ControllerResult]:
+    """Every controller's episodes: serially in this process, or as parallel jobs (the same numbers)."""
     bar = Progress(len(controllers) * episodes, progress)
     try:
-        return [
-            evaluate(name, scenario, episodes=episodes, on_episode=bar, controller_kwargs=kwargs.get(name))
+        if jobs == 1 and backend == "local":
+            return [
+                evaluate(name, scenario, episodes=episodes, on_episode=bar, controller_kwargs=kwargs.get(name))
+                for name in controllers
+            ]
+        from suspension.evaluation.harness import seeds
+        from suspension.evaluation.parallel import Job, run_jobs
+
+        plan = [
+            Job(name, scenario, seed, tuple(sorted(kwargs.get(name, {}).items())), keep_episode=keep)
             for name in controllers
+            for seed in seeds(scenario, episodes)
         ]
+        done = run_jobs(plan, jobs_n=jobs, backend=backend, ray_address=ray_address, on_result=bar.result)
     finally:
         bar.close()
+    results = []
+    for name in controllers:
+        mine = [r for r in done if r.job.controller == name]
+        eps = [r.episode or Episode(r.job.seed, {}, r.metrics) for r in mine]
+        results.append(ControllerResult(mine[0].label, eps, mine[0].actuation))
+    return results
 
 
 # ----------------------------------------------------------------------------- subcommands
@@ -463,7 +490,15 @@ def _run(args: argparse.Namespace) -> int:
     controllers = _for_rover(_controllers(args.controller), scenario.rover, explicit=args.controller != "all")
     kwargs = _policy_kwargs(args, controllers)
     _outputs(directory=args.out, file=args.video)
-    results = _evaluate_all(controllers, scenario, args.episodes, kwargs, not args.no_progress)
+    results = _evaluate_all(
+        controllers,
+        scenario,
+        args.episodes,
+        kwargs,
+        not args.no_progress,
+        jobs=args.jobs,
+        keep=args.out is not None or args.video is not None,
+    )
     floor = None if args.no_floor else compute_floor(scenario)
     render = {"table": format_table, "json": format_json, "csv": format_csv, "markdown": format_markdown}[args.format]
     text = render(results, scenario, floor, wide=args.wide)

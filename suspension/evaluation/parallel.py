@@ -36,6 +36,8 @@ class Job:
     seed: int
     controller_kwargs: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
     """Factory options as sorted (key, value) pairs, so a job is hashable."""
+    keep_episode: bool = False
+    """Send the whole episode (trace, joint positions) back, not only its metrics (``run --jobs --out``)."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,10 @@ class JobResult:
     metrics: dict[str, Any]
     label: str = ""
     """How results name the controller (a loaded policy's algorithm and file, else its name)."""
+    episode: Episode | None = None
+    """The whole episode, when the job asked to keep it."""
+    actuation: str = "servo"
+    """The controller's actuation (which plant the episode ran on)."""
 
 
 _CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...]], Controller] = {}
@@ -66,7 +72,8 @@ def run_job(job: Job) -> JobResult:
             _LOOPS.clear()
         loop = _LOOPS[lkey] = build_loop(job.scenario, ctrl.actuation, job.seed)
     ep: Episode = run_episode(ctrl, job.scenario, job.seed, loop)
-    return JobResult(job=job, metrics=ep.metrics, label=label(ctrl))
+    kept = ep if job.keep_episode else None
+    return JobResult(job=job, metrics=ep.metrics, label=label(ctrl), episode=kept, actuation=ctrl.actuation)
 
 
 def _init_worker() -> None:
