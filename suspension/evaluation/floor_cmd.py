@@ -29,6 +29,7 @@ from suspension.evaluation.floor import (
     least_link_limit,
     mechanism_floor,
 )
+from suspension.evaluation.sweep import parse_values
 from suspension.outputs import check_writable, write_files
 from suspension.settings import SettingsError, check_range
 
@@ -67,21 +68,7 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
     param = param.replace("-", "_")
     if param not in SWEEP_PARAMS:
         raise SettingsError(f"--sweep parameter {param!r} is not valid: choose one of {', '.join(SWEEP_PARAMS)}")
-    if ":" in spec:
-        parts = spec.split(":")
-        if len(parts) != 3:
-            raise SettingsError(f"--sweep {text!r}: a range is START:STOP:STEP")
-        try:
-            start, stop, step = (float(p) for p in parts)
-        except ValueError:
-            raise SettingsError(f"--sweep {text!r}: START, STOP and STEP must be numbers") from None
-        if not step > 0 or stop < start:
-            raise SettingsError(f"--sweep {text!r}: need STEP > 0 and STOP >= START")
-        n = math.floor((stop - start) / step + 1e-9) + 1
-        if n > MAX_SWEEP:
-            raise SettingsError(f"--sweep {text!r}: {n} values is more than {MAX_SWEEP}")
-        return param, [round(start + i * step, 10) for i in range(n)]
-    return param, _floats(spec, "sweep")
+    return param, list(parse_values(spec, text, MAX_SWEEP))
 
 
 @dataclasses.dataclass(frozen=True)

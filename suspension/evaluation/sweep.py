@@ -31,6 +31,37 @@ class SweepError(ValueError):
     """A sweep specification that cannot be run."""
 
 
+def parse_values(spec: str, text: str, max_values: int = MAX_CELLS) -> tuple[float, ...]:
+    """Numbers from ``START:STOP:STEP`` (both ends included when on the step) or ``a,b,c``.
+
+    Args:
+        spec: The part after ``PARAM=``.
+        text: The whole ``--sweep`` argument, for messages.
+        max_values: Most values allowed.
+    """
+    if ":" in spec:
+        parts = spec.split(":")
+        if len(parts) != 3:
+            raise SweepError(f"--sweep {text!r}: a range is START:STOP:STEP")
+        try:
+            start, stop, step = (float(p) for p in parts)
+        except ValueError:
+            raise SweepError(f"--sweep {text!r}: START, STOP and STEP must be numbers") from None
+        if not step > 0 or stop < start or not math.isfinite(stop):
+            raise SweepError(f"--sweep {text!r}: need STEP > 0 and STOP >= START")
+        n = math.floor((stop - start) / step + 1e-9) + 1
+        if n > max_values:
+            raise SweepError(f"--sweep {text!r}: {n} values is more than {max_values}")
+        return tuple(round(start + i * step, 10) for i in range(n))
+    try:
+        values = tuple(float(v) for v in spec.split(",") if v.strip())
+    except ValueError:
+        raise SweepError(f"--sweep {text!r}: values must be numbers") from None
+    if not values:
+        raise SweepError(f"--sweep {text!r}: no values")
+    return values
+
+
 @dataclass(frozen=True)
 class Sweep:
     """A parsed ``--sweep`` specification."""
@@ -49,27 +80,10 @@ class Sweep:
             raise SweepError(f"--sweep parameter {param!r} is not sweepable: choose one of {', '.join(SWEEPABLE)}")
         if param == "imu_noise":
             values: tuple[Any, ...] = tuple(v.strip() for v in spec.split(",") if v.strip())
-        elif ":" in spec:
-            parts = spec.split(":")
-            if len(parts) != 3:
-                raise SweepError(f"--sweep {text!r}: a range is START:STOP:STEP")
-            try:
-                start, stop, step = (float(p) for p in parts)
-            except ValueError:
-                raise SweepError(f"--sweep {text!r}: START, STOP and STEP must be numbers") from None
-            if not step > 0 or stop < start:
-                raise SweepError(f"--sweep {text!r}: need STEP > 0 and STOP >= START")
-            n = math.floor((stop - start) / step + 1e-9) + 1
-            if n > MAX_CELLS:
-                raise SweepError(f"--sweep {text!r}: {n} values is more than {MAX_CELLS}")
-            values = tuple(round(start + i * step, 10) for i in range(n))
+            if not values:
+                raise SweepError(f"--sweep {text!r}: no values")
         else:
-            try:
-                values = tuple(float(v) for v in spec.split(",") if v.strip())
-            except ValueError:
-                raise SweepError(f"--sweep {text!r}: values must be numbers") from None
-        if not values:
-            raise SweepError(f"--sweep {text!r}: no values")
+            values = parse_values(spec, text)
         return cls(param, values)
 
     def scenarios(self, base: Scenario) -> list[Scenario]:
