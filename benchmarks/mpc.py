@@ -1,9 +1,12 @@
 """The classical suite against the mechanism's floor, and the MPC's solvers side by side.
 
-Part 1, targets (issue "classical suite"): on the 32 cm step, peak pitch of
-passive, pid and mpc over the evaluation seeds beside the quasi-static floor;
-``pid < passive``, ``mpc < pid`` and ``mpc`` within 5% of the floor; and every
-seed of pid and mpc crosses the 25, 28 and 32 cm steps.
+Part 1, targets (issue "Controllers that earn their names"; the paper's
+protocol: its step, 0.7 m/s, evaluation seeds 0..2): on the 32 cm step, peak
+pitch of passive, pid and mpc beside the quasi-static floor; ``pid < passive``,
+``mpc < pid`` and ``mpc`` within 1% of the floor; on the held-out heights 27 and
+30 cm (never tuned on) ``mpc < pid``; every seed of pid and mpc crosses the 25,
+28 and 32 cm steps; the MPC's whole controller call (model, reference, QP build
+and solve) median <= 1.0 ms and p99 <= 2.5 ms on the 32 cm step.
 
 Part 2, solvers: the MPC on the 32 cm step with each QP solver (OSQP through
 its own API, the others through qpsolvers): peak pitch, solve-time median and
@@ -31,14 +34,25 @@ from suspension.task.scenario import Scenario
 
 SOLVE_MEDIAN_US = 1000.0
 SOLVE_P99_US = 5000.0
+CALL_MEDIAN_US = 1000.0
+CALL_P99_US = 2500.0
+FLOOR_MARGIN = 0.01
+HELD_OUT = (0.27, 0.30)
+
+
+CALL_TIMES: list[float] = []
+"""Every MPC controller call on the 32 cm step, s (from the harness's trace)."""
 
 
 def peaks(name: str, height: float, seeds: list[int]) -> tuple[list[float], list[bool]]:
     out, ok = [], []
     for s in seeds:
-        m = run_episode(make(name), Scenario(step_height=height, seed=s), s).metrics
+        ep = run_episode(make(name), Scenario(step_height=height, seed=s), s)
+        m = ep.metrics
         out.append(float(m["peak_pitch_deg"]))
         ok.append(bool(m["success"]))
+        if name == "mpc" and height == 0.32:
+            CALL_TIMES.extend(float(t) for t in np.asarray(ep.trace["ctrl_time"]) if t > 0.0)
     return out, ok
 
 
@@ -68,8 +82,32 @@ def main() -> int:
         failures.append(f"pid {means['pid']:.2f} deg is not below passive {means['passive']:.2f} deg")
     if not means["mpc"] < means["pid"]:
         failures.append(f"mpc {means['mpc']:.2f} deg is not below pid {means['pid']:.2f} deg")
-    if not means["mpc"] <= 1.05 * floor:
-        failures.append(f"mpc {means['mpc']:.2f} deg is not within 5% of the floor {floor:.2f} deg")
+    if not means["mpc"] <= (1.0 + FLOOR_MARGIN) * floor:
+        failures.append(
+            f"mpc {means['mpc']:.2f} deg is not within {FLOOR_MARGIN:.0%} of the floor {floor:.2f} deg "
+            f"(<= {(1.0 + FLOOR_MARGIN) * floor:.2f})"
+        )
+    ct = np.asarray(CALL_TIMES) * 1e6
+    c_med, c_p99 = float(np.median(ct)), float(np.percentile(ct, 99))
+    print(
+        f"\nMPC controller call on the 32 cm step ({len(ct)} calls, seeds {seeds}): median {c_med:.0f} us, "
+        f"p99 {c_p99:.0f} us (targets <= {CALL_MEDIAN_US:.0f} / {CALL_P99_US:.0f} us)"
+    )
+    if not (c_med <= CALL_MEDIAN_US and c_p99 <= CALL_P99_US):
+        failures.append(f"mpc controller call median {c_med:.0f} us / p99 {c_p99:.0f} us over target")
+
+    print("\n## Held-out heights (never tuned on)\n")
+    print("| height m | pid mean deg | mpc mean deg | floor deg | mpc < pid |")
+    print("|---|---|---|---|---|")
+    for h in HELD_OUT:
+        pp, pok = peaks("pid", h, seeds)
+        mp, mok = peaks("mpc", h, seeds)
+        below = float(np.mean(mp)) < float(np.mean(pp))
+        print(f"| {h:.2f} | {np.mean(pp):.2f} | {np.mean(mp):.2f} | {floor_deg(h):.2f} | {below} |", flush=True)
+        if not below:
+            failures.append(f"mpc {np.mean(mp):.2f} deg is not below pid {np.mean(pp):.2f} deg at {h} m")
+        if not (all(pok) and all(mok)):
+            failures.append(f"pid or mpc failed to cross {h} m on some seed")
 
     if not args.skip_heights:
         print("\n## Every seed crosses\n")

@@ -20,7 +20,11 @@ it meets the face, so it arrives above the corner and rolls over it (a rigid
 rover whose links are held stalls with its middle wheel under the corner).
 
 Linearisation (one real-time SQP iteration per control step). About the
-previous plan shifted by one step, ``u_lin,k``:
+previous plan shifted by one step, ``u_lin,k``, with ``G_k`` the exact Jacobian
+of the five-bar (CasADi's automatic differentiation of
+:func:`~suspension.sim.kinematics.casadi_pose`, the whole stage model mapped over
+the horizon with ``Function.map`` and JIT-compiled with the system C compiler,
+evaluated into numpy buffers without copies):
 ``zl(u_k) ~ zl(u_lin,k) + G_k (u_k - u_lin,k)``, so
 
     theta_k = b_theta + M_theta,k (r_k - G_k u_k),   r_k = lambda_k - zl(u_lin,k) + G_k u_lin,k,
@@ -34,24 +38,32 @@ QP over ``U = (u_1 .. u_N)``:
     s.t. |u_k| <= 37 deg,   |u_k - u_{k-1}| <= rate_limit dt,
          bd_min + m <= |BD|(u_lin,k) + grad |BD| (u_k - u_lin,k) <= bd_max - m   (each side),
 
-with ``u_0`` the last command and ``u_ref`` the rest pose or, with ``reference:
-schedule``, the PID's tuned pose schedule at each stage's predicted obstacle
-distance (a terrain-conditioned reference the QP improves on); with ``terminal: dare`` the last stage's quadratic
-weight is the Riccati solution ``P`` of the unconstrained problem
+with ``u_0`` the last command and ``u_ref`` (``reference: plan``, the default) the
+MPC's own quasi-static posture plan (:mod:`suspension.sim.posture`: the smoothest
+poses along the climb whose pitch stays within the floor, from the floor's own
+search) at each stage's planned climb progress ``s = sum_i (lambda_i - r) / h``;
+or the rest pose; or (``reference: schedule``) the PID's pose schedule. With
+``terminal: dare`` the last stage's cost ``u'Hu + 2g'u`` is replaced by the
+Riccati cost-to-go ``(u_N - u*)' P (u_N - u*)`` centred on that stage's own
+minimiser ``u* = -H^-1 g`` (so it pulls towards what the stage asks for, not
+towards zero), ``P`` the solution of the unconstrained problem
 ``x_{k+1} = x_k + v_k`` (state the link angles, input their change), so with no
 preview and no active constraint the first move equals the LQR law
 ``u_1 - u_0 = -K u_0`` (``tests/test_mpc.py`` checks this against
 ``control.dlqr``). The Hessian is block tridiagonal (4x4 blocks): OSQP gets it
 sparse, is set up once, and each step only its values (``Px``, ``Ax``) and
-vectors are updated and the shifted solution warm-starts it, under
-``max_iter``/``time_limit`` caps. Any solver that qpsolvers offers can be
+vectors are updated and the shifted solution warm-starts it, under an
+iteration cap (``time_limit`` is 0, no wall-clock cap, by default: reruns are
+bit for bit). Any solver that qpsolvers offers can be
 selected by name instead.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,7 +74,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from suspension.settings import check_choice, check_range, load_yaml
-from suspension.sim.kinematics import LINK_LIMIT, FiveBar, shipped_fivebar, shipped_track_half
+from suspension.sim.kinematics import LINK_LIMIT, FiveBar, casadi_pose, shipped_fivebar, shipped_track_half
+from suspension.sim.posture import shipped_posture_plan
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
 from suspension.types import Array
@@ -72,7 +85,7 @@ DEFAULT_CONFIG = CONFIG_DIR / "mpc.yaml"
 QP_SOLVERS = ("osqp", "clarabel", "daqp", "quadprog", "proxqp", "piqp", "highs", "cvxopt", "ecos", "scs")
 """Solver names accepted: ``osqp`` is OSQP's own API, the rest go through qpsolvers."""
 TERMINALS = ("dare", "none")
-REFERENCES = ("rest", "schedule")
+REFERENCES = ("plan", "rest", "schedule")
 _SIDES = (("left", 2, 0), ("right", 3, 1))  # side, index of its front link, of its rear link
 
 
@@ -104,17 +117,19 @@ class MPCSettings:
     """Where past the face the planned lift reaches the top, m."""
     bias_decay: float = 0.1
     """Time constant, s, over which the measured-minus-modelled attitude fades along the horizon (0: not used)."""
-    reference: str = "rest"
-    """What ``r_effort`` pulls the links towards: ``rest`` (zero) or ``schedule``, the pose schedule of
-    ``configs/pid.yaml`` (its feedforward on the obstacle distance) at each stage's predicted distance."""
+    reference: str = "plan"
+    """What ``r_effort`` pulls the links towards: ``plan``, the MPC's own quasi-static posture plan
+    (:func:`suspension.sim.posture.plan_postures`: the smoothest poses whose pitch stays within the
+    floor) at each stage's planned climb progress; ``rest`` (zero); or ``schedule``, the pose schedule
+    of ``configs/pid.yaml`` (the PID's feedforward on the obstacle distance) at each stage's predicted distance."""
     terminal: str = "dare"
     """Terminal weight: ``dare`` (Riccati solution of the unconstrained problem) or ``none``."""
     solver: str = "osqp"
     """QP solver: ``osqp`` (its own API, set up once) or a qpsolvers name (clarabel, daqp, quadprog, ...)."""
     max_iter: int = 200
     """OSQP iteration cap per solve."""
-    time_limit: float = 0.004
-    """OSQP wall-time cap per solve, s (0: none)."""
+    time_limit: float = 0.0
+    """OSQP wall-time cap per solve, s (0, the default: none, so reruns are bit for bit)."""
     eps_abs: float = 1e-4
     """OSQP absolute tolerance."""
     eps_rel: float = 1e-4
@@ -208,6 +223,7 @@ class KinematicModel:
         if track_half is None:
             track_half = shipped_track_half()
         self.y = np.array([track_half] * 3 + [-track_half] * 3)
+        self._wheels_eval: Any = None
 
     def wheels(self, u: Array) -> tuple[Array, Array]:
         """Chassis-frame wheel ``x`` and ``z`` for link angles ``u`` (..., 4): each (..., 6)."""
@@ -218,16 +234,6 @@ class KinematicModel:
             xs.append(w[..., 0])
             zs.append(w[..., 1])
         return np.concatenate(xs, axis=-1), np.concatenate(zs, axis=-1)
-
-    def linearise(self, u: Array, eps: float = 1e-5) -> tuple[Array, Array, Array]:
-        """Wheel ``x`` (N, 6), ``z`` (N, 6) and ``dz/du`` (N, 6, 4) at link angles ``u`` (N, 4)."""
-        u = np.atleast_2d(np.asarray(u, float))
-        n = u.shape[0]
-        pert = np.repeat(u[:, None, :], 5, axis=1)  # (N, 5, 4): base and one per angle
-        pert[:, 1:, :] += eps * np.eye(4)[None]
-        x, z = self.wheels(pert)
-        G = np.transpose((z[:, 1:, :] - z[:, :1, :]) / eps, (0, 2, 1))  # (N, 6, 4)
-        return x[:, 0, :], z[:, 0, :], G.reshape(n, 6, 4)
 
     def ls_maps(self, x: Array) -> tuple[Array, Array]:
         """Least-squares pose map ``M`` (N, 3, 6) and residual map ``E`` (N, 6, 6) for wheel x (N, 6)."""
@@ -244,6 +250,46 @@ class KinematicModel:
         pose = M[0] @ (np.asarray(lam, float) - z)
         return float(pose[1]), float(pose[2])
 
+    def wheels_now(self, u: Array) -> tuple[Array, Array]:
+        """:meth:`wheels` for one pose (4,), through a compiled CasADi function (a few us instead of ~0.3 ms)."""
+        if self._wheels_eval is None:
+            import casadi as ca
+
+            sym = ca.SX.sym("u", 4)
+            xs, zs = [], []
+            for _, f, r in _SIDES:
+                w, _ = casadi_pose(self.fivebar, sym[f], sym[r])
+                xs.append(w[:, 0])
+                zs.append(w[:, 1])
+            fn: Any = _compiled(ca.Function("mpc_wheels", [sym], [ca.densify(ca.vertcat(*xs, *zs))]))
+            self._wheels_in, self._wheels_out = np.zeros(4), np.zeros(12)
+            buf, ev = fn.buffer()
+            buf.set_arg(0, _view(self._wheels_in))
+            buf.set_res(0, _view(self._wheels_out))
+            self._wheels_eval = (fn, buf, ev)
+        self._wheels_in[:] = u
+        self._wheels_eval[2]()
+        return self._wheels_out[:6].copy(), self._wheels_out[6:].copy()
+
+    def stage_function(self, horizon: int) -> Any:
+        """The linear model of one stage as a CasADi function, mapped over ``horizon`` stages (built once).
+
+        Inputs: ``U`` (4, N) link angles to linearise about; ``Par`` (11, N) per stage
+        ``[cos pitch, -d + v dt k, shift_1..6, h, x0, x1]`` (the preview of the module
+        docstring: wheel ``i`` at ``xi = x_i cos(pitch) - d + v dt k + shift_i`` past the
+        face, its planned height a smoothstep from ``r`` to ``r + h`` over ``[x0, x1]``).
+        Output (:data:`STAGE_ROWS`, N): per stage ``a_pitch, J_pitch (4), a_roll,
+        J_roll (4), a_contact (6), J_contact (6x4, row-major), reach_J (2x4, row-major),
+        reach offset (2), lambda (6)``. The Jacobians ``dz/du`` and ``d|BD|/du`` are
+        CasADi's automatic derivatives of :func:`~suspension.sim.kinematics.casadi_pose`.
+        """
+        key = (self.fivebar.geometry, self.fivebar.min_knee, tuple(self.y.tolist()), horizon)
+        fn = _STAGE_FUNCTIONS.get(key)
+        if fn is None:
+            fn = _build_stage_function(self, horizon)
+            _STAGE_FUNCTIONS[key] = fn
+        return fn
+
     def bd(self, u: Array) -> Array:
         """|BD| of each side (N, 2) for link angles (N, 4)."""
         u = np.atleast_2d(np.asarray(u, float))
@@ -252,6 +298,86 @@ class KinematicModel:
             p = self.fivebar.pose(u[:, f], u[:, r])
             out[:, j] = np.linalg.norm(p.D - p.B, axis=-1)
         return out
+
+
+STAGE_ROWS = 56
+"""Rows of the stage function's output (see :meth:`KinematicModel.stage_function`)."""
+_STAGE_FUNCTIONS: dict[tuple[Any, ...], Any] = {}
+"""Compiled stage functions by geometry and horizon (each compiled once per process)."""
+
+
+def _build_stage_function(model: KinematicModel, horizon: int) -> Any:
+    import casadi as ca
+
+    u = ca.SX.sym("u", 4)
+    par = ca.SX.sym("par", 11)
+    xs, zs, bds = [], [], []
+    for _, f, r in _SIDES:
+        wheels, d = casadi_pose(model.fivebar, u[f], u[r])
+        xs.append(wheels[:, 0])
+        zs.append(wheels[:, 1])
+        bds.append(d)
+    x, z, bd = ca.vertcat(*xs), ca.vertcat(*zs), ca.vertcat(*bds)
+    G = ca.jacobian(z, u)  # (6, 4), exact
+    gb = ca.jacobian(bd, u)  # (2, 4)
+    xi = x * par[0] + par[1] + par[2:8]
+    h, x0, x1 = par[8], par[9], par[10]
+    sfrac = ca.fmin(ca.fmax((xi - x0) / (x1 - x0), 0.0), 1.0)
+    lam = WHEEL_RADIUS + h * sfrac * sfrac * (3.0 - 2.0 * sfrac)
+    A = ca.horzcat(ca.DM.ones(6), x, ca.DM(model.y.tolist()))
+    M = ca.solve(A.T @ A, A.T)  # pinv of a full-column-rank (6, 3)
+    E = ca.DM.eye(6) - A @ M
+    res = lam - z + G @ u
+    Mr, MG = M @ res, M @ G
+    out = ca.vertcat(
+        Mr[1], -MG[1, :].T, Mr[2], -MG[2, :].T, E @ res, ca.vec((-E @ G).T), ca.vec(gb.T), bd - gb @ u, lam
+    )
+    # Dense: the buffer interface writes nonzeros only (left wheels do not depend on right links).
+    stage = ca.Function("mpc_stage", [u, par], [ca.densify(out)])
+    return _compiled(stage.map(f"mpc_stages_{horizon}", "serial", horizon, [], []))
+
+
+def _view(a: Array) -> Any:
+    """A C-contiguous float64 array as the memoryview CasADi's buffer interface reads and writes in place."""
+    if not (a.flags.c_contiguous and a.dtype == np.float64):
+        raise ValueError("CasADi buffers need C-contiguous float64 arrays")
+    return memoryview(a)  # type: ignore[arg-type]
+
+
+def _compiled(fn: Any) -> Any:
+    """``fn`` generated as C, compiled with the system C compiler into a private directory, loaded back.
+
+    Five times faster than CasADi's virtual machine here. Without a compiler (or with
+    ``SUSPENSION_CASADI_JIT=0``) ``fn`` itself is returned: the same numbers, slower.
+    """
+    import shutil
+    import subprocess
+
+    import casadi as ca
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if os.environ.get("SUSPENSION_CASADI_JIT", "1") == "0" or cc is None:
+        return fn
+    tmp = Path(_build_dir())
+    name = fn.name()
+    src = f"{name}.c"
+    gen = ca.CodeGenerator(src)
+    gen.add(fn)
+    gen.generate(str(tmp) + os.sep)  # the prefix: written straight into the private directory
+    lib = tmp / f"{name}.so"
+    subprocess.run([cc, "-O2", "-fPIC", "-shared", str(tmp / src), "-o", str(lib)], check=True, capture_output=True)
+    return ca.external(name, str(lib))
+
+
+@functools.cache
+def _build_dir() -> str:
+    import atexit
+    import shutil
+    import tempfile
+
+    tmp = tempfile.mkdtemp(prefix="suspension-casadi-")
+    atexit.register(shutil.rmtree, tmp, True)
+    return tmp
 
 
 class QP:
@@ -333,7 +459,15 @@ class QP:
             - s.r_effort * np.broadcast_to(u_rest, (N, 4))
         )
         if P_term is not None:
-            H[-1] = P_term  # the LQR cost-to-go replaces the last stage's state weight
+            # The LQR cost-to-go (u_N - u*)' P (u_N - u*) replaces the last stage's cost u'H u + 2 g'u, centred
+            # where that stage cost is least (u* = -H^-1 g, the stage's own target: reference and preview),
+            # so it pulls the last stage towards what the stage asks for, not towards zero.
+            try:
+                u_star = -np.linalg.solve(H[-1], g[-1])
+            except np.linalg.LinAlgError:  # no effort weight and a rank-deficient stage: any minimiser
+                u_star = -np.linalg.lstsq(H[-1], g[-1], rcond=None)[0]
+            H[-1] = P_term
+            g[-1] = -P_term @ u_star
         # Rate weight: r_d (u_k - u_{k-1})^2 adds 2 r_d on interior diagonals, r_d on the last, -r_d coupling.
         dia = np.full(N, 2.0 * s.r_rate)
         dia[-1] = s.r_rate
@@ -449,8 +583,12 @@ class QP:
         return np.asarray(x, float), dt
 
 
-def lqr_terminal(stage_Q: Array, r_rate: float) -> Array:
-    """Riccati solution P of ``x+ = x + v`` with stage cost ``x'Qx + r_rate |v|^2``.
+def lqr_terminal(stage_Q: Array, r_rate: float, A: Array | None = None, B: Array | None = None) -> Array:
+    """Riccati solution P of ``x+ = A x + B v`` with stage cost ``x'Qx + r_rate |v|^2``.
+
+    The general case (``A`` or ``B`` given and not the identity) is python-control's
+    ``control.dlqr``. The MPC's own model is ``A = B = I`` (state the link angles,
+    input their change), for which the closed form below is used:
 
     With ``A = B = I`` and ``R = r I`` the DARE ``P = Q + P - P (P + R)^-1 P``
     reduces to ``P (P + r I)^-1 P = Q``, so ``P`` shares ``Q``'s eigenvectors and
@@ -458,7 +596,15 @@ def lqr_terminal(stage_Q: Array, r_rate: float) -> Array:
     Closed form, exact, and ~50x cheaper than a general DARE solver every control step
     (``tests/test_classical.py`` checks it against ``control.dlqr``).
     """
-    q_eig, vecs = np.linalg.eigh(0.5 * (stage_Q + stage_Q.T))
+    n = stage_Q.shape[0]
+    Qs = 0.5 * (stage_Q + stage_Q.T)
+    eye = np.eye(n)
+    if (A is not None and not np.array_equal(A, eye)) or (B is not None and not np.array_equal(B, eye)):
+        import control
+
+        _, P, _ = control.dlqr(eye if A is None else A, eye if B is None else B, Qs, r_rate * eye)
+        return np.asarray(P)
+    q_eig, vecs = np.linalg.eigh(Qs)
     q_eig = np.clip(q_eig, 0.0, None)
     p_eig = 0.5 * (q_eig + np.sqrt(q_eig * q_eig + 4.0 * q_eig * r_rate))
     return np.asarray((vecs * p_eig) @ vecs.T)
@@ -500,6 +646,8 @@ class MPCController:
         self.last_stages: Stages | None = None
         self.last_solution: Array | None = None
         self._xi_shift = np.zeros(6)
+        self._eval: Any = None
+        self._U = np.zeros((0, 4))
 
     @property
     def _dt(self) -> float:
@@ -513,55 +661,63 @@ class MPCController:
         """The linear model over the horizon about the link-angle sequence ``u_lin`` (N, 4)."""
         s = self.settings
         N = s.horizon
-        x, z, G = self.model.linearise(u_lin)
-        M, E = self.model.ls_maps(x)
-        lam = self._preview(obs, x)
-        # Offset-free feedback: the model's attitude now against the estimate.
-        x0, z0 = self.model.wheels(obs.link_angles)
-        M0, _ = self.model.ls_maps(x0[None])
-        pose0 = M0[0] @ (self._preview(obs, x0[None], steps=np.zeros(1))[0] - z0)
+        ev = self._stage_eval()
+        # Stage 0 is the links now (for the attitude feedback), stages 1..N the horizon; one compiled call.
+        self._U[0] = obs.link_angles
+        self._U[1:] = u_lin
+        self._par_into(obs, self._P)
+        ev()
+        o = self._out[1:]
+        u_now = self._U[0]
+        pitch0 = float(self._out[0, 0] + self._out[0, 1:5] @ u_now)
+        roll0 = float(self._out[0, 5] + self._out[0, 6:10] @ u_now)
+        k = np.arange(1, N + 1)
         # The mismatch is mostly a support the model does not see (a wheel off its surface), which the
         # plan removes; so it fades along the horizon instead of being assumed constant.
-        k = np.arange(1, N + 1)
         fade = np.exp(-k * self._dt / s.bias_decay) if s.bias_decay > 0.0 else np.zeros(N)
-        b_pitch = (obs.pitch - pose0[1]) * fade
-        b_roll = (obs.roll - pose0[2]) * fade
-        r = lam - z + np.einsum("kci,ki->kc", G, u_lin)
-        MG = M @ G  # (N, 3, 4)
-        EG = E @ G
-        Mr = np.einsum("kpc,kc->kp", M, r)
-        bd0 = self.model.bd(u_lin)
-        gb = self._bd_grad(u_lin, bd0)
-        offs = bd0 - np.einsum("kji,ki->kj", gb, u_lin)
+        self._lam = o[:, 50:56].copy()
+        offs = o[:, 48:50]
         return Stages(
-            a_pitch=b_pitch + Mr[:, 1],
-            J_pitch=-MG[:, 1, :],
-            a_roll=b_roll + Mr[:, 2],
-            J_roll=-MG[:, 2, :],
-            a_contact=np.einsum("kcd,kd->kc", E, r),
-            J_contact=-EG,
-            reach_J=gb,
-            reach_lo=np.full((N, 2), self._bd_lo) - offs,
-            reach_hi=np.full((N, 2), self._bd_hi) - offs,
+            a_pitch=(obs.pitch - pitch0) * fade + o[:, 0],
+            J_pitch=o[:, 1:5],
+            a_roll=(obs.roll - roll0) * fade + o[:, 5],
+            J_roll=o[:, 6:10],
+            a_contact=o[:, 10:16],
+            J_contact=o[:, 16:40].reshape(N, 6, 4),
+            reach_J=o[:, 40:48].reshape(N, 2, 4),
+            reach_lo=self._bd_lo - offs,
+            reach_hi=self._bd_hi - offs,
         )
 
-    def _bd_grad(self, u: Array, bd0: Array, eps: float = 1e-5) -> Array:
-        out = np.zeros((u.shape[0], 2, 4))
-        for j, (_, f, r) in enumerate(_SIDES):
-            for idx in (f, r):
-                up = u.copy()
-                up[:, idx] += eps
-                out[:, j, idx] = (self.model.bd(up)[:, j] - bd0[:, j]) / eps
-        return out
+    def _stage_eval(self) -> Any:
+        """The compiled stage function bound to this controller's buffers (rows: stages 0..N, C order)."""
+        N = self.settings.horizon
+        if self._eval is None or self._U.shape[0] != N + 1:
+            fn = self.model.stage_function(N + 1)
+            self._U = np.zeros((N + 1, 4))  # C-order (N+1, 4) is CasADi's column-major (4, N+1): no copies
+            self._P = np.zeros((N + 1, 11))
+            self._out = np.zeros((N + 1, STAGE_ROWS))
+            buf, ev = fn.buffer()
+            buf.set_arg(0, _view(self._U))
+            buf.set_arg(1, _view(self._P))
+            buf.set_res(0, _view(self._out))
+            self._eval = (buf, ev)  # the buffer must outlive its evaluator
+        return self._eval[1]
 
-    def _preview(self, obs: Observation, x: Array, steps: Array | None = None) -> Array:
-        """Planned wheel-centre heights (N, 6) at wheel chassis-x ``x`` (N, 6) over the horizon."""
+    def _par_into(self, obs: Observation, par: Array) -> None:
+        """The stage function's ``Par`` rows (stage ``k`` = 0..N; see :meth:`KinematicModel.stage_function`)."""
         s = self.settings
-        k = np.arange(1, s.horizon + 1) if steps is None else steps
-        if obs.distance >= NO_OBSTACLE_DISTANCE or obs.obstacle_height == 0.0:
-            return np.full((len(k), 6), WHEEL_RADIUS)
-        xi = x * math.cos(obs.pitch) - obs.distance + obs.speed * self._dt * k[:, None] + self._xi_shift
-        return planned_height(xi, obs.obstacle_height, ramp_length=s.ramp_length, ramp_end=s.ramp_end)
+        par[:, 0] = math.cos(obs.pitch)
+        par[:, 1] = -obs.distance + obs.speed * self._dt * np.arange(par.shape[0])
+        par[:, 2:8] = self._xi_shift
+        h = obs.obstacle_height
+        if obs.distance >= NO_OBSTACLE_DISTANCE or h == 0.0:
+            x0, x1, h = 0.0, 1.0, 0.0
+        elif h > 0.0:
+            x0, x1 = -WHEEL_RADIUS - s.ramp_length, s.ramp_end
+        else:  # a drop: the wheel follows the edge down once past it
+            x0, x1 = 0.0, WHEEL_RADIUS
+        par[:, 8], par[:, 9], par[:, 10] = h, x0, max(x1, x0 + 1e-9)
 
     def _progress(self, obs: Observation) -> Array:
         """How far (m) each wheel is ahead of where the distance alone puts it on its planned lift.
@@ -579,7 +735,7 @@ class MPCController:
         if obs.distance >= NO_OBSTACLE_DISTANCE or h <= 0.0:
             return shift
         r = WHEEL_RADIUS
-        x, z = self.model.wheels(obs.link_angles)
+        x, z = self.model.wheels_now(obs.link_angles)
         xi = x * math.cos(obs.pitch) - obs.distance
         x0, x1 = -r - s.ramp_length, s.ramp_end
         sp_, cp = math.sin(obs.pitch), math.cos(obs.pitch)
@@ -599,10 +755,24 @@ class MPCController:
         return shift
 
     def reference(self, obs: Observation) -> Array:
-        """Link angles the effort term pulls towards at each stage, (4,) or (N, 4)."""
+        """Link angles the effort term pulls towards at each stage, (4,) or (N, 4).
+
+        With ``reference: plan`` each stage's climb progress per side is the sum of its three wheels'
+        planned lift fractions ``(lambda - r) / h`` (0..3; the wheels climb in turn), and the posture
+        plan of this step height gives the links at that progress. Call after :meth:`stages`.
+        """
+        s = self.settings
+        if s.reference == "plan":
+            h = obs.obstacle_height
+            if obs.distance >= NO_OBSTACLE_DISTANCE or h <= 0.0:
+                return self.u_rest
+            plan = shipped_posture_plan(round(h * 1000.0))
+            y = np.clip((self._lam - WHEEL_RADIUS) / h, 0.0, 1.0)
+            front_l, rear_l = plan.at(y[:, 0:3].sum(axis=1))
+            front_r, rear_r = plan.at(y[:, 3:6].sum(axis=1))
+            return np.stack([rear_l, rear_r, front_l, front_r], axis=1)
         if self._schedule is None:
             return self.u_rest
-        s = self.settings
         d = obs.distance - obs.speed * self._dt * np.arange(1, s.horizon + 1)
         front, rear = self._schedule.schedule(d, obs.obstacle_height)
         return np.stack([rear, rear, front, front], axis=1)
@@ -664,14 +834,14 @@ class MPCController:
         cmd = np.clip(np.clip(u, u0 - step, u0 + step), -LINK_LIMIT, LINK_LIMIT)
         fb = self.model.fivebar
         for _, f, r in _SIDES:
-            if not fb.reachable(cmd[f], cmd[r], LINK_LIMIT):
+            if not fb._reachable_scalar(float(cmd[f]), float(cmd[r]), LINK_LIMIT):
                 # Shrink the move from the (reachable) last command until reachable: keeps the rate limit.
                 lo, hi = 0.0, 1.0
                 for _ in range(20):
                     mid = 0.5 * (lo + hi)
                     tf = u0[f] + mid * (cmd[f] - u0[f])
                     tr = u0[r] + mid * (cmd[r] - u0[r])
-                    if fb.reachable(tf, tr, LINK_LIMIT):
+                    if fb._reachable_scalar(float(tf), float(tr), LINK_LIMIT):
                         lo = mid
                     else:
                         hi = mid

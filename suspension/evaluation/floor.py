@@ -54,14 +54,17 @@ import numpy as np
 
 from suspension.settings import SettingsError, check_range
 from suspension.sim.kinematics import DEFAULT_MIN_KNEE, LINK_LIMIT, FiveBar, FiveBarGeometry, shipped_fivebar
+from suspension.sim.posture import (  # the search lives in sim/ so the controllers can use it too
+    DEFAULT_GRID as DEFAULT_GRID,
+)
+from suspension.sim.posture import DEFAULT_PATH_POINTS as DEFAULT_PATH_POINTS
+from suspension.sim.posture import WHEEL_NAMES as WHEEL_NAMES
+from suspension.sim.posture import FloorPoint as FloorPoint
+from suspension.sim.posture import FloorSolver as FloorSolver
+from suspension.sim.posture import climb_path as climb_path
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.types import Array
 
-DEFAULT_GRID = 181
-"""Link-angle grid points per axis (0.41 deg spacing over +/-37 deg)."""
-DEFAULT_PATH_POINTS = 24
-"""Samples of each wheel's climbing path."""
-WHEEL_NAMES = ("front", "middle", "rear")
 PAPER_FLOOR_HEIGHTS = (0.25, 0.32, 0.35)
 """Step heights the floor is shown for by default: the paper's range and a little beyond, m."""
 GRID_SPACING = 2.0 * LINK_LIMIT / (DEFAULT_GRID - 1)
@@ -176,161 +179,9 @@ def scaled_geometry(base: FiveBarGeometry, link_scale: float, bogie_scale: float
     return FiveBarGeometry(A=base.A, B=t(B2), C=t(C2), D=t(D2), E=base.E, F=t(F2), R=t(R2))
 
 
-@dataclass(frozen=True)
-class FloorPoint:
-    """The least pitch at one point of one wheel's climb."""
-
-    wheel: str
-    """The climbing wheel: front, middle or rear."""
-    x: float
-    """Climbing wheel's centre x relative to the face, m."""
-    z: float
-    """Climbing wheel's centre height above the ground, m."""
-    pitch_deg: float
-    """Least |pitch| with every wheel on its surface, deg (inf if no reachable pose fits)."""
-    theta_front: float
-    """Front link angle of the minimiser, rad."""
-    theta_rear: float
-    """Rear link angle of the minimiser, rad."""
-
-
 def default_fivebar() -> FiveBar:
     """The left side's five-bar of the shipped rover model (the right side mirrors it)."""
     return shipped_fivebar()
-
-
-def climb_path(height: float, n: int = DEFAULT_PATH_POINTS, radius: float = WHEEL_RADIUS) -> Array:
-    """Points ``(x, z)`` of a wheel centre climbing a step whose face is at ``x = 0``.
-
-    Args:
-        height: Step height, m (> 0).
-        n: Number of points (split between the vertical segment and the arc).
-        radius: Wheel radius, m.
-
-    Returns:
-        Array (n, 2) from the first contact with the face to the top of the corner.
-    """
-    r = radius
-    # Arc about the corner (0, height): angle psi from the -x direction.
-    psi0 = 0.0 if height >= r else math.asin((r - height) / r)
-    n_vert = max(0, n // 3) if height > r else 0
-    n_arc = n - n_vert
-    pts = []
-    if n_vert:
-        for z in np.linspace(r, height, n_vert, endpoint=False):
-            pts.append((-r, float(z)))
-    for psi in np.linspace(psi0, math.pi / 2, n_arc):
-        pts.append((-r * math.cos(psi), height + r * math.sin(psi)))
-    return np.array(pts)
-
-
-class FloorSolver:
-    """Least-pitch search for one five-bar side over a grid of link angles."""
-
-    def __init__(
-        self,
-        fivebar: FiveBar | None = None,
-        *,
-        grid: int = DEFAULT_GRID,
-        limit: float = LINK_LIMIT,
-        radius: float = WHEEL_RADIUS,
-    ) -> None:
-        """Precompute the grid poses.
-
-        Args:
-            fivebar: One side's kinematics (default: the shipped rover's).
-            grid: Grid points per link-angle axis.
-            limit: Link-angle limit, rad.
-            radius: Wheel radius, m.
-        """
-        if grid < 5:
-            raise ValueError(f"grid={grid} is out of range: allowed 5 or more points per axis")
-        self.fivebar = fivebar or default_fivebar()
-        self.radius = radius
-        self.limit = limit
-        ang = np.linspace(-limit, limit, grid)
-        self.theta_f, self.theta_r = np.meshgrid(ang, ang, indexing="ij")
-        pose = self.fivebar.pose(self.theta_f, self.theta_r)
-        self.wheels = pose.wheels  # (grid, grid, 3, 2): front, middle, rear
-        self.reachable = self.fivebar.reachable(self.theta_f, self.theta_r, limit) & np.all(
-            np.isfinite(self.wheels), axis=(-1, -2)
-        )
-        self._rel: dict[int, tuple[Array, ...]] = {}
-
-    def _relative(self, wheel: int) -> tuple[Array, ...]:
-        """Per climbing wheel, the point-independent arrays (computed once: most of the cost)."""
-        if wheel not in self._rel:
-            others = [k for k in range(3) if k != wheel]
-            ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
-            v_ref = self.wheels[..., ref, :] - self.wheels[..., wheel, :]
-            v_chk = self.wheels[..., chk, :] - self.wheels[..., wheel, :]
-            with np.errstate(invalid="ignore"):
-                rho = np.hypot(v_ref[..., 0], v_ref[..., 1])
-                alpha = np.arctan2(v_ref[..., 1], v_ref[..., 0])
-            self._rel[wheel] = (v_ref, v_chk, rho, alpha)
-        return self._rel[wheel]
-
-    def min_pitch(self, wheel: int, point: tuple[float, float], height: float) -> FloorPoint:
-        """Least |pitch| with ``wheel`` at ``point`` and the others on their surfaces.
-
-        Args:
-            wheel: 0 front, 1 middle, 2 rear.
-            point: The climbing wheel's centre ``(x, z)``, face at ``x = 0``.
-            height: Step height, m.
-        """
-        r = self.radius
-        xw, zw = point
-        others = [k for k in range(3) if k != wheel]
-        # The farther wheel fixes the pitch (best conditioned), the nearer one is checked.
-        ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
-        target = {k: (height + r if k < wheel else r) for k in others}
-        v_ref, v_chk, rho, alpha = self._relative(wheel)
-        with np.errstate(invalid="ignore"):
-            ratio = (target[ref] - zw) / rho
-            ok = self.reachable & (np.abs(ratio) <= 1.0)
-        base = np.arcsin(np.clip(ratio, -1.0, 1.0))
-        # Two branches of sin(theta + alpha) = ratio; keep the one nearer level.
-        c1 = (base - alpha + math.pi) % (2 * math.pi) - math.pi
-        c2 = (-base - alpha) % (2 * math.pi) - math.pi  # pi - base - alpha, wrapped
-        theta = np.where(np.abs(c2) < np.abs(c1), c2, c1)
-        s, c = np.sin(theta), np.cos(theta)
-        err = v_chk[..., 0] * s + v_chk[..., 1] * c - (target[chk] - zw)
-        # The others must be on their own side of the face: ahead on top, behind on the ground.
-        for k, v in ((ref, v_ref), (chk, v_chk)):
-            xk = xw + v[..., 0] * c - v[..., 1] * s
-            ok &= xk >= 0.0 if k < wheel else xk <= -r
-        best = (math.inf, math.nan, math.nan)
-        for axis in (0, 1):
-            sl_a = [slice(None), slice(None)]
-            sl_b = [slice(None), slice(None)]
-            sl_a[axis], sl_b[axis] = slice(None, -1), slice(1, None)
-            ea, eb = err[tuple(sl_a)], err[tuple(sl_b)]
-            both = ok[tuple(sl_a)] & ok[tuple(sl_b)] & (np.sign(ea) != np.sign(eb))
-            if not np.any(both):
-                continue
-            ta, tb = theta[tuple(sl_a)][both], theta[tuple(sl_b)][both]
-            w = ea[both] / (ea[both] - eb[both])
-            th = ta + w * (tb - ta)
-            i = int(np.argmin(np.abs(th)))
-            if abs(th[i]) < best[0]:
-                tfa, tfb = self.theta_f[tuple(sl_a)][both][i], self.theta_f[tuple(sl_b)][both][i]
-                tra, trb = self.theta_r[tuple(sl_a)][both][i], self.theta_r[tuple(sl_b)][both][i]
-                best = (abs(float(th[i])), float(tfa + w[i] * (tfb - tfa)), float(tra + w[i] * (trb - tra)))
-        return FloorPoint(
-            wheel=WHEEL_NAMES[wheel],
-            x=float(xw),
-            z=float(zw),
-            pitch_deg=math.degrees(best[0]),
-            theta_front=best[1],
-            theta_rear=best[2],
-        )
-
-    def profile(self, height: float, *, path_points: int = DEFAULT_PATH_POINTS) -> list[FloorPoint]:
-        """The least pitch along every wheel's climb of a step ``height`` m tall."""
-        if height <= 0.0:
-            return []
-        path = climb_path(height, path_points, self.radius)
-        return [self.min_pitch(w, (float(p[0]), float(p[1])), height) for w in range(3) for p in path]
 
 
 @functools.lru_cache(maxsize=8)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -256,3 +257,41 @@ def shipped_track_half() -> float:
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     return float(data.body("wheel_front_left").xpos[1] - data.body("chassis").xpos[1])
+
+
+def casadi_pose(fivebar: FiveBar, theta_f: Any, theta_r: Any) -> tuple[Any, Any]:
+    """:meth:`FiveBar.pose` in CasADi symbols: the wheel centres ``(3, 2)`` (front, middle, rear; x, z) and |BD|.
+
+    The same closed-form chain as the numpy version (rotate the links, intersect
+    the bogie circles on the rest pose's side of BD, rotate the bogies), written
+    with CasADi's operators so that its Jacobians come from automatic
+    differentiation (``tests/test_kinematics.py`` checks both against the numpy
+    kinematics and finite differences).
+
+    Args:
+        fivebar: One side's five-bar.
+        theta_f: Front link angle (CasADi SX/MX scalar), rad.
+        theta_r: Rear link angle, rad.
+    """
+    import casadi as ca
+
+    def rot(th: Any, v: Any) -> Any:
+        c, s = ca.cos(th), ca.sin(th)
+        return ca.vertcat(c * v[0] + s * v[1], -s * v[0] + c * v[1])
+
+    A, E = ca.DM(fivebar._A.tolist()), ca.DM(fivebar._E.tolist())
+    B = A + rot(theta_f, ca.DM((fivebar._B0 - fivebar._A).tolist()))
+    D = E + rot(theta_r, ca.DM((fivebar._D0 - fivebar._E).tolist()))
+    bd = D - B
+    d = ca.sqrt(ca.sumsqr(bd))
+    lf, lr = fivebar.len_front, fivebar.len_rear
+    a = (lf**2 - lr**2 + d**2) / (2 * d)
+    h = ca.sqrt(lf**2 - a**2)
+    u = bd / d
+    perp = ca.vertcat(-u[1], u[0])
+    C = B + a * u + fivebar._branch * h * perp
+    phi_f = fivebar._ang_bc0 - ca.atan2(C[1] - B[1], C[0] - B[0])
+    phi_r = fivebar._ang_dc0 - ca.atan2(C[1] - D[1], C[0] - D[0])
+    F = B + rot(phi_f, ca.DM((fivebar._F0 - fivebar._B0).tolist()))
+    R = D + rot(phi_r, ca.DM((fivebar._R0 - fivebar._D0).tolist()))
+    return ca.horzcat(F, C, R).T, d

@@ -7,10 +7,14 @@ Procedure (``python -m suspension.training.tuning pid``):
    episode seeds from 1000 up (evaluation uses seeds 0..N).
 2. Cost of a parameter vector: mean peak |pitch| (deg) over the training
    episodes plus half the worst one, plus 50 per episode that does not cross.
-3. Search: a (1+1) evolution strategy with the 1/5th success rule, seeded, so
-   the same command gives the same gains bit for bit. It starts from the
-   hand-made ``configs/pid_start.yaml`` (the schedule that first crossed the step: lift each
-   wheel before it meets the face, lean while the rover spans the step).
+3. Search: optuna's TPE sampler, seeded and sequential, so the same command
+   gives the same settings bit for bit. Its first trial is the starting YAML
+   (``configs/pid_start.yaml``: the schedule that first crossed the step; or
+   ``configs/mpc_start.yaml``); the others are drawn within each parameter's
+   range (:data:`PID_RANGE`, :data:`MPC_TUNED`). The study is stored in an
+   SQLite file (``--study``, default beside ``--out``), so an interrupted or
+   shorter search is resumed by rerunning the command: trials already in the
+   study count towards ``--budget``.
 4. The best vector is written as YAML (``--out``) with a header recording the
    command, the training set and the final cost.
 
@@ -21,18 +25,16 @@ here; it keeps the YAML's hand-set gains.
 
 The MPC (``python -m suspension.training.tuning mpc``) is tuned by the same
 search on the same training episodes, over the settings that shape its plan
-(:data:`MPC_TUNED`: the planned-lift ramp, the contact and rate weights, the
-rate limit and the fade of the model-mismatch feedback, and with ``reference:
-schedule`` the effort weight that pulls towards the schedule); the horizon, the
-solver and its caps are not tuned. Weights are searched in log space. The
-shipped MPC came from two stages::
+(:data:`MPC_TUNED`: the planned-lift ramp, the pitch, contact, effort and rate
+weights, the rate limit and the fade of the model-mismatch feedback); the
+horizon, the reference, the solver and its caps are not tuned. Weights are
+searched in log space. The shipped ``configs/mpc.yaml`` (its own posture plan as
+reference) came from::
 
-    python -m suspension.training.tuning mpc --budget 40 --seed 0 --out stage1.yaml
-    python -m suspension.training.tuning mpc --budget 40 --seed 2 \
-        --start suspension/controllers/configs/mpc_schedule_start.yaml
+    python -m suspension.training.tuning mpc --budget 80 --seed 0
 
-(the second stage's start is the first stage's result with ``reference:
-schedule`` and ``r_effort: 1``).
+The shipped ``configs/pid.yaml`` predates the optuna search: it was written by
+the (1+1) evolution strategy this module used before (``--budget 150 --seed 0``).
 """
 
 from __future__ import annotations
@@ -51,7 +53,6 @@ import yaml
 
 from suspension.controllers.pid import CONFIG_DIR, DEFAULT_CONFIG, PIDController, PIDSettings
 from suspension.settings import to_dict
-from suspension.types import Array
 
 TRAIN_HEIGHTS = (0.26, 0.29, 0.31)
 """Default training step heights, m (inside 25-32 cm, not the evaluation heights)."""
@@ -67,68 +68,50 @@ FAIL_PENALTY = 50.0
 _GAIN_SCALE = {"kp": 0.3, "ki": 0.3, "kd": 0.03}
 
 
-MPC_TUNED: dict[str, tuple[float, float, float, bool]] = {
-    "ramp_length": (0.05, 0.0, 1.0, False),
-    "ramp_end": (0.02, -0.1, 0.3, False),
-    "q_contact": (0.3, 1.0, 1e5, True),
-    "q_pitch": (0.3, 1.0, 1e5, True),
-    "r_rate": (0.3, 1e-3, 1e3, True),
-    "rate_limit": (0.5, 1.0, 20.0, False),
-    "bias_decay": (0.02, 0.0, 2.0, False),
+MPC_TUNED: dict[str, tuple[float, float, bool]] = {
+    "ramp_length": (0.0, 0.6, False),
+    "ramp_end": (-0.1, 0.3, False),
+    "q_pitch": (0.1, 1e4, True),
+    "q_contact": (1.0, 1e5, True),
+    "r_effort": (1e-3, 1e2, True),
+    "r_rate": (1e-2, 1e3, True),
+    "rate_limit": (1.0, 20.0, False),
+    "bias_decay": (0.0, 1.0, False),
 }
-"""MPC settings the search moves: name -> (step scale, low, high, log-scaled)."""
-MPC_TUNED_SCHEDULE = {**MPC_TUNED, "r_effort": (0.3, 1e-3, 1e3, True)}
-"""With ``reference: schedule`` the search also moves the weight pulling towards the schedule."""
+"""MPC settings the search moves: name -> (low, high, log-scaled)."""
+PID_RANGE = {"kp": (0.0, 0.3), "ki": (0.0, 1.0), "kd": (0.0, 0.3), "gain_knots": (0.0, 3.0), "ff_deg": (-37.0, 37.0)}
+"""PID search ranges: the pitch loop's gains, the gain-schedule knots, the feedforward knots (deg)."""
 
 
-def _mpc_params(s: Any) -> dict[str, tuple[float, float, float, bool]]:
-    return MPC_TUNED_SCHEDULE if getattr(s, "reference", "rest") == "schedule" else MPC_TUNED
+def _suggest(trial: Any, base: Any) -> Any:
+    """Settings for one optuna trial: the tuned fields drawn, the rest as in ``base``."""
+    if isinstance(base, PIDSettings):
+        lo, hi = PID_RANGE["gain_knots"]
+        flo, fhi = PID_RANGE["ff_deg"]
+        return dataclasses.replace(
+            base,
+            kp=trial.suggest_float("kp", *PID_RANGE["kp"]),
+            ki=trial.suggest_float("ki", *PID_RANGE["ki"]),
+            kd=trial.suggest_float("kd", *PID_RANGE["kd"]),
+            gain_knots=tuple(trial.suggest_float(f"gain_{i}", lo, hi) for i in range(len(base.gain_knots))),
+            ff_front_deg=tuple(trial.suggest_float(f"front_{i}", flo, fhi) for i in range(len(base.ff_front_deg))),
+            ff_rear_deg=tuple(trial.suggest_float(f"rear_{i}", flo, fhi) for i in range(len(base.ff_rear_deg))),
+        )
+    vals = {name: trial.suggest_float(name, lo, hi, log=log) for name, (lo, hi, log) in MPC_TUNED.items()}
+    return dataclasses.replace(base, **{k: round(v, 6) for k, v in vals.items()})
 
 
-def _encode(s: PIDSettings) -> Array:
-    parts = [
-        [s.kp / _GAIN_SCALE["kp"], s.ki / _GAIN_SCALE["ki"], s.kd / _GAIN_SCALE["kd"]],
-        np.asarray(s.gain_knots) / 0.3,
-        np.asarray(s.ff_front_deg) / 3.0,
-        np.asarray(s.ff_rear_deg) / 3.0,
-    ]
-    return np.concatenate([np.asarray(p, float) for p in parts])
-
-
-def _decode(x: Array, base: PIDSettings) -> PIDSettings:
-    n_g = len(base.gain_knots)
-    n_f = len(base.ff_front_deg)
-    i = 3
-    gains = np.clip(x[i : i + n_g] * 0.3, 0.0, 20.0)
-    i += n_g
-    front = np.clip(x[i : i + n_f] * 3.0, -37.0, 37.0)
-    i += n_f
-    rear = np.clip(x[i : i + n_f] * 3.0, -37.0, 37.0)
-    return dataclasses.replace(
-        base,
-        kp=float(np.clip(x[0] * _GAIN_SCALE["kp"], 0.0, 100.0)),
-        ki=float(np.clip(x[1] * _GAIN_SCALE["ki"], 0.0, 100.0)),
-        kd=float(np.clip(x[2] * _GAIN_SCALE["kd"], 0.0, 100.0)),
-        gain_knots=tuple(round(float(v), 4) for v in gains),
-        ff_front_deg=tuple(round(float(v), 3) for v in front),
-        ff_rear_deg=tuple(round(float(v), 3) for v in rear),
-    )
-
-
-def _encode_mpc(s: Any) -> Array:
-    out = []
-    for name, (scale, _, _, log) in _mpc_params(s).items():
-        v = float(getattr(s, name))
-        out.append(math.log10(v) / scale if log else v / scale)
-    return np.array(out)
-
-
-def _decode_mpc(x: Array, base: Any) -> Any:
-    vals = {}
-    for xi, (name, (scale, lo, hi, log)) in zip(x, _mpc_params(base).items(), strict=True):
-        v = 10.0 ** (xi * scale) if log else xi * scale
-        vals[name] = round(float(np.clip(v, lo, hi)), 5)
-    return dataclasses.replace(base, **vals)
+def _start_params(base: Any) -> dict[str, float]:
+    """The starting settings as an optuna trial's parameters (clipped into the ranges)."""
+    if isinstance(base, PIDSettings):
+        out = {k: float(getattr(base, k)) for k in ("kp", "ki", "kd")}
+        out |= {f"gain_{i}": float(v) for i, v in enumerate(base.gain_knots)}
+        out |= {f"front_{i}": float(v) for i, v in enumerate(base.ff_front_deg)}
+        out |= {f"rear_{i}": float(v) for i, v in enumerate(base.ff_rear_deg)}
+        rng = {"kp": PID_RANGE["kp"], "ki": PID_RANGE["ki"], "kd": PID_RANGE["kd"]}
+        knots = {k: PID_RANGE["gain_knots" if k.startswith("gain") else "ff_deg"] for k in out if k not in rng}
+        return {k: float(np.clip(v, *(rng | knots)[k])) for k, v in out.items()}
+    return {name: float(np.clip(getattr(base, name), lo, hi)) for name, (lo, hi, _) in MPC_TUNED.items()}
 
 
 def _build(settings: Any) -> Any:
@@ -175,36 +158,60 @@ def tune(
     seed: int,
     heights: Sequence[float] = TRAIN_HEIGHTS,
     seeds: Sequence[int] = (TRAIN_SEED,),
-    sigma0: float = 1.0,
+    study_path: Path | None = None,
     verbose: bool = True,
-) -> tuple[PIDSettings, float]:
-    """(1+1)-ES with the 1/5th success rule over the encoded PID or MPC parameters."""
-    encode, decode = (_encode, _decode) if isinstance(base, PIDSettings) else (_encode_mpc, _decode_mpc)
-    rng = np.random.default_rng(seed)
-    x = encode(base)
-    best = decode(x, base)
-    f_best, peaks, fails = training_cost(best, heights, seeds)
-    sigma = sigma0
+) -> tuple[Any, float]:
+    """Optuna TPE search (seeded, sequential) over the PID's or the MPC's tuned settings.
+
+    Args:
+        base: Starting settings (the first trial; the untuned fields of every trial).
+        budget: Trials in the study in all (those already stored count).
+        seed: The sampler's seed.
+        heights: Training step heights, m.
+        seeds: Training episode seeds.
+        study_path: SQLite file holding the study (``None``: in memory).
+        verbose: Print every improvement.
+
+    Returns:
+        The best settings and their cost.
+    """
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = f"sqlite:///{study_path}" if study_path is not None else None
+    kind = "pid" if isinstance(base, PIDSettings) else "mpc"
+    study = optuna.create_study(
+        study_name=f"{kind}-seed{seed}",
+        storage=storage,
+        load_if_exists=True,
+        direction="minimize",
+        sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=10, multivariate=True),
+    )
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not study.trials:
+        study.enqueue_trial(_start_params(base))
     t0 = time.perf_counter()
-    if verbose:
-        print(f"start cost {f_best:.3f} peaks {np.round(peaks, 2).tolist()} fails {fails}", flush=True)
-    for it in range(budget):
-        y = x + sigma * rng.standard_normal(x.shape)
-        cand = decode(y, base)
+
+    def objective(trial: Any) -> float:
+        cand = _suggest(trial, base)
         f, peaks, fails = training_cost(cand, heights, seeds)
-        if f < f_best:
-            x, best, f_best = encode(cand), cand, f
-            sigma *= 1.5
-            if verbose:
-                print(
-                    f"[{it + 1}/{budget}, {time.perf_counter() - t0:.0f} s] cost {f:.3f} "
-                    f"peaks {np.round(peaks, 2).tolist()} fails {fails} sigma {sigma:.3f}",
-                    flush=True,
-                )
-        else:
-            sigma *= 1.5 ** (-0.25)
-        sigma = float(np.clip(sigma, 0.05, 3.0))
-    return best, f_best
+        trial.set_user_attr("peaks", [round(p, 3) for p in peaks])
+        trial.set_user_attr("fails", fails)
+        if verbose:
+            best = min([f] + [t.value for t in study.trials if t.value is not None])
+            mark = "*" if f <= best else " "
+            print(
+                f"{mark}[{trial.number + 1}/{budget}, {time.perf_counter() - t0:.0f} s] cost {f:.3f} "
+                f"peaks {np.round(peaks, 2).tolist()} fails {fails}",
+                flush=True,
+            )
+        return f
+
+    remaining = max(0, budget - len(done))
+    if remaining:
+        study.optimize(objective, n_trials=remaining)
+    best = _suggest(optuna.trial.FixedTrial(study.best_trial.params), base)
+    return best, float(study.best_value)
 
 
 def write_settings(settings: Any, path: Path, header: str) -> None:
@@ -219,12 +226,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry: ``python -m suspension.training.tuning pid [--budget N]``."""
     p = argparse.ArgumentParser(prog="python -m suspension.training.tuning", description=__doc__.splitlines()[0])
     p.add_argument("controller", choices=["pid", "mpc"], help="what to tune")
-    p.add_argument("--budget", type=int, default=400, help="candidate evaluations (default 400)")
+    p.add_argument("--budget", type=int, default=80, help="trials in the study (default 80)")
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     p.add_argument("--heights", type=float, nargs="+", default=list(TRAIN_HEIGHTS), help="training step heights, m")
     p.add_argument("--train-seeds", type=int, nargs="+", default=[TRAIN_SEED], help="training episode seeds (>= 1000)")
     p.add_argument("--start", type=Path, help="starting YAML (default: configs/pid_start.yaml, configs/mpc_start.yaml)")
     p.add_argument("--out", type=Path, help="output YAML (default: configs/pid.yaml, configs/mpc.yaml)")
+    p.add_argument(
+        "--study", type=Path, help="optuna study, SQLite (a rerun resumes it; default: OUT's stem + _study.db)"
+    )
     args = p.parse_args(argv)
     if args.budget < 0:
         p.error(f"--budget={args.budget} is out of range: allowed 0 or more")
@@ -247,12 +257,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_writable(out, directory=False)  # fail now, not after the search
     except (OSError, SettingsError, OutputError) as exc:
         p.error(f"{exc}")
-    best, _ = tune(base, budget=args.budget, seed=args.seed, heights=args.heights, seeds=args.train_seeds)
+    study = args.study or out.with_name(out.stem + "_study.db")
+    try:
+        check_writable(study, directory=False)
+    except OutputError as exc:
+        p.error(f"{exc}")
+    best, _ = tune(
+        base, budget=args.budget, seed=args.seed, heights=args.heights, seeds=args.train_seeds, study_path=study
+    )
     final, peaks, fails = training_cost(best, args.heights, args.train_seeds)
     header = (
         f"{args.controller.upper()} settings, written by\n"
         f"  python -m suspension.training.tuning {args.controller} --budget {args.budget} --seed {args.seed} "
         f"--heights {' '.join(str(h) for h in args.heights)} --train-seeds {' '.join(map(str, args.train_seeds))}\n"
+        f"optuna study {study}\n"
         f"training cost {final:.3f}, peak pitch {', '.join(f'{v:.2f}' for v in peaks)} deg, failures {fails}"
     )
     write_settings(best, out, header)

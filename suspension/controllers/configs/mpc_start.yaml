@@ -1,4 +1,4 @@
-# Hand-set starting point of the MPC tuning (python -m suspension.controllers.tuning mpc --start this file).
+# Hand-set starting point of the MPC tuning (python -m suspension.training.tuning mpc --start this file).
 horizon: 50
 q_pitch: 100.0
 q_roll: 100.0
@@ -9,6 +9,7 @@ rate_limit: 6.0
 reach_margin: 0.01
 ramp_length: 0.3
 ramp_end: 0.0
+reference: plan
 terminal: dare
 solver: osqp
 max_iter: 200
