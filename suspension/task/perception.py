@@ -170,6 +170,14 @@ MISS_RANGE = 3.0
 """A mapped face nearer than this (and beyond the scan's nearest return) should be seen by a scan, m."""
 MAX_MISSES = 3
 """Consecutive scans covering a mapped face without finding it after which it is forgotten."""
+CONTACT_MAX_ELEVATION_DEG = 45.0
+"""A wheel contact whose normal is within this of horizontal, pushing the wheel back, is on a face, deg."""
+CONTACT_SIGMA = 0.005
+"""Standard deviation given to a face position measured by a wheel's contact, m (its fusion weight)."""
+TOUCH_GATE = 0.5
+"""A face contact within this distance of a mapped face relocalises it, m (more than a stall's over-read)."""
+RETIRE_SLACK = 1.0
+"""A face a wheel has touched is retired without the rear wheel's contact once odometry puts it this far behind, m."""
 _EPS_T = 1e-9
 
 
@@ -215,6 +223,8 @@ class PerceptionSpec:
     """White noise on each step's odometry increment, as a fraction of it."""
     min_face_height: float = 0.08
     """Smallest height change reported as a face, m."""
+    contact_relocalise: bool = False
+    """Relocalise a mapped face when a wheel meets it (wheel contact sensing; see the module docstring)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -240,6 +250,8 @@ class PerceptionSpec:
         check_range("odometry_scale_sigma", self.odometry_scale_sigma, 0.0, 0.2)
         check_range("odometry_noise", self.odometry_noise, 0.0, 1.0)
         check_range("min_face_height", self.min_face_height, 0.01, 0.3, unit="m")
+        if not isinstance(self.contact_relocalise, bool):
+            raise SettingsError(f"contact_relocalise={self.contact_relocalise!r} is not valid: true or false")
 
     def sigma(self, r: Array | float) -> Array | float:
         """Range noise standard deviation at range ``r``, m."""
@@ -250,7 +262,12 @@ class PerceptionSpec:
         return np.radians(np.linspace(self.elevation_bottom_deg, self.elevation_top_deg, self.rays))
 
 
-_COMMON = {"odometry_scale_sigma": 0.01, "odometry_noise": 0.02, "mount_pitch_sigma_deg": 0.1}
+_COMMON = {
+    "odometry_scale_sigma": 0.01,
+    "odometry_noise": 0.02,
+    "mount_pitch_sigma_deg": 0.1,
+    "contact_relocalise": True,
+}
 
 SPECS: dict[str, PerceptionSpec] = {
     "ideal": PerceptionSpec("ideal", exact=True),
@@ -474,6 +491,10 @@ class MappedFace:
     """Scans fused into it."""
     missed: int = 0
     """Consecutive scans that covered it and did not find it."""
+    touched: set[int] = field(default_factory=set)
+    """Wheels (indices into ``WHEELS``) whose contact has relocalised it."""
+    pressed: set[int] = field(default_factory=set)
+    """Wheels in contact with it at the latest update."""
 
 
 @dataclass
@@ -533,6 +554,8 @@ class TerrainPerception:
         self._next_scan = 0.0
         self._pending: list[_Pending] = []
         self._wheel_angles: Array | None = None
+        self.relocalisations = 0
+        """Updates at which a wheel's contact relocalised a mapped face."""
 
     def _bind(self, sim: RoverSim) -> None:
         m = sim.model
@@ -546,6 +569,17 @@ class TerrainPerception:
         self._site_body = m.site_pos[self._site].copy()
         self._wheel_qpos = np.array([m.jnt_qposadr[m.joint(w).id] for w in WHEELS])
         self._wheel_body = np.array([m.body(w).id for w in WHEELS])
+        # Geom id -> wheel index (-1 for every other geom), and for a contact's (geom1, geom2), flattened: +1 when
+        # geom1 is the terrain's and geom2 a wheel (MuJoCo's normal, geom1 to geom2, then pushes the wheel), -1
+        # the other way round, 0 for a contact not between a wheel and the terrain.
+        self._wheel_of_geom = np.full(m.ngeom, -1, dtype=np.intp)
+        self._wheel_of_geom[[m.geom(w).id for w in WHEELS]] = np.arange(len(WHEELS))
+        wheel, terrain = self._wheel_of_geom >= 0, m.geom_bodyid == 0
+        pair = np.zeros((m.ngeom, m.ngeom))
+        pair[np.ix_(terrain, wheel)] = 1.0
+        pair[np.ix_(wheel, terrain)] = -1.0
+        self._pair_sign = pair.ravel()
+        self._pair_stride = np.array([m.ngeom, 1], dtype=np.intp)
         self._group = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
         self._model_key = id(m)
 
@@ -578,7 +612,15 @@ class TerrainPerception:
             self._next_scan = max(self._next_scan + 1.0 / self.spec.rate_hz, self.time + _EPS_T)
         while self._pending and self._pending[0].release_t <= self.time + _EPS_T:
             self._fuse(self._pending.pop(0))
-        self._retire(sim, pitch, roll)
+        d = sim.data
+        xmat = d.xmat[self._chassis].reshape(3, 3)
+        level = level_rotation(pitch, roll)
+        # Wheel centres relative to the chassis centre in the chassis frame (forward kinematics from the
+        # encoders), levelled by the estimated attitude.
+        wheels = ((d.xpos[self._wheel_body] - d.xpos[self._chassis]) @ xmat) @ level.T
+        if self.spec.contact_relocalise:
+            self._relocalise(sim, xmat, level, wheels)
+        self._retire(wheels)
         if not self.faces:
             return NO_OBSTACLE_DISTANCE, 0.0
         face0 = self.faces[0]
@@ -668,11 +710,65 @@ class TerrainPerception:
                 f.missed += 1
         self.faces = sorted((f for f in self.faces if f.missed < MAX_MISSES), key=lambda f: f.s)
 
-    def _retire(self, sim: RoverSim, pitch: float, roll: float) -> None:
+    def face_contacts(self, sim: RoverSim, xmat: Array, level: Array, wheels: Array) -> list[tuple[int, float]]:
+        """(wheel index, contact point's x ahead of the chassis centre) of every wheel contact on a face.
+
+        A contact is on a face when its normal (terrain to wheel, in the chassis frame, levelled by the
+        estimated attitude) is within :data:`CONTACT_MAX_ELEVATION_DEG` of horizontal and pushes the wheel
+        back. The point is the wheel centre minus a wheel radius along the normal.
+        """
+        d = sim.data
+        n = d.ncon
+        if not n:
+            return []
+        geom = d.contact.geom[:n]
+        sign = self._pair_sign[geom @ self._pair_stride]
+        to_level = level @ xmat.T  # world -> chassis (the true pose: kinematics) -> level (estimated attitude)
+        nx = (d.contact.frame[:n, :3] @ to_level[0]) * sign
+        on_face = np.flatnonzero(nx < -math.cos(math.radians(CONTACT_MAX_ELEVATION_DEG)))
+        if not len(on_face):
+            return []
+        idx = self._wheel_of_geom[geom[on_face]].max(axis=1)
+        x = wheels[idx, 0] - WHEEL_RADIUS * nx[on_face]
+        return list(zip(idx.tolist(), x.tolist(), strict=True))
+
+    def _relocalise(self, sim: RoverSim, xmat: Array, level: Array, wheels: Array) -> None:
+        for f in self.faces:
+            f.pressed = set()
+        touches = self.face_contacts(sim, xmat, level, wheels)
+        if not touches or not self.faces:
+            return
+        found: dict[int, list[float]] = {}
+        for wheel, x in touches:
+            s_touch = self.odometry + x
+            best = min(self.faces, key=lambda f: abs(f.s - s_touch))
+            if abs(best.s - s_touch) < TOUCH_GATE:
+                found.setdefault(id(best), []).append(s_touch)
+                best.touched.add(wheel)
+                best.pressed.add(wheel)
+        for f in self.faces:
+            if id(f) in found:
+                # The wheel's contact measures the face now, where the scan's fix has been carried by odometry
+                # (through the stall's spin): it replaces the mapped position.
+                f.s = float(np.mean(found[id(f)]))
+                f.var = CONTACT_SIGMA**2
+                f.missed = 0
+        if found:
+            self.relocalisations += 1
+            self.faces.sort(key=lambda f: f.s)
+
+    def _retire(self, wheels: Array) -> None:
         if not self.faces:
             return
-        d = sim.data
-        xmat = d.xmat[self._chassis].reshape(3, 3)
-        rel = (d.xpos[self._wheel_body] - d.xpos[self._chassis]) @ xmat  # chassis frame (encoders' kinematics)
-        rear = float((rel @ level_rotation(pitch, roll).T)[:, 0].min())
-        self.faces = [f for f in self.faces if f.s - self.odometry > rear - WHEEL_RADIUS]
+        rear_wheel = int(np.argmin(wheels[:, 0]))
+        rear = float(wheels[rear_wheel, 0])
+        keep = []
+        for f in self.faces:
+            d = f.s - self.odometry
+            if d > rear - WHEEL_RADIUS:
+                keep.append(f)
+            elif f.touched and (f.pressed or rear_wheel not in f.touched) and d > rear - WHEEL_RADIUS - RETIRE_SLACK:
+                # A face the wheels have met stays until the rearmost wheel has met it and left it: odometry
+                # alone, over-reading through a stall, would retire it early.
+                keep.append(f)
+        self.faces = keep
