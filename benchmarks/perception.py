@@ -20,12 +20,13 @@ Reported, per preset and attitude source (median over seeds, worst in brackets):
   and of one that only propagates, median microseconds.
 
 Targets (``lidar`` with the Kalman attitude, median over seeds): distance RMS
-over the approach <= 2 cm, distance error RMS over the front and middle
-wheels' arrival <= 2 cm, height error at those arrivals <= 1 cm, no approach
-step without a face. The rear wheels' arrival is printed but held to the
-targets only with ``--strict``: the face is out of the scan's view by then and
-wheel odometry carries the estimate through the middle wheels' stall, where
-the wheels spin (see the module docstring of suspension.task.perception).
+over the approach <= 2 cm, distance error RMS over the three wheel pairs'
+arrivals <= 2 cm (and over the front and middle ones), height error at each
+arrival <= 1 cm, no approach step without a face. The face is out of the
+scan's view by the middle and rear wheels' arrival and the wheels spin in the
+stalls: the wheel contact sensing (relocalising the face when a wheel meets
+it, contact-aware odometry; see the module docstring of
+suspension.task.perception) is what holds the later arrivals.
 Exits 1 when a target is missed, 2 on bad arguments.
 
     python benchmarks/perception.py [--seeds 5] [--out table.json]
@@ -187,11 +188,6 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", type=int, default=5, help="noise seeds per preset and attitude source (default 5)")
     p.add_argument("--out", default=None, help="write the table as JSON here")
-    p.add_argument(
-        "--strict",
-        action="store_true",
-        help="also hold the rear wheels' arrival to the targets (the literal reading; missed today)",
-    )
     args = p.parse_args(argv)
     if not 1 <= args.seeds <= 50:
         print(f"--seeds={args.seeds} is out of range: allowed 1 to 50", file=sys.stderr)
@@ -273,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         f"\n{TARGET_PRESET}/{TARGET_ATTITUDE}: distance RMS over the approach {100 * m['d_rms_approach']:.2f} cm "
         f"(worst {100 * w['d_rms_approach']:.2f}); over the front and middle arrivals "
         f"{100 * m['d_rms_front_middle']:.2f} cm (worst {100 * abs(w['d_rms_front_middle']):.2f}); over all three "
-        f"{100 * m['d_rms_moments']:.2f} cm (not a target: odometry through the stall); height at the arrivals "
+        f"{100 * m['d_rms_moments']:.2f} cm (worst {100 * abs(w['d_rms_moments']):.2f}); height at the arrivals "
         + ", ".join(f"{w_}: {_cm(m['h_' + w_])}" for w_ in PAIRS)
         + " cm"
     )
@@ -285,12 +281,12 @@ def main(argv: list[str] | None = None) -> int:
             f"front/middle arrival distance RMS {100 * m['d_rms_front_middle']:.2f} cm > "
             f"{100 * TARGET_DISTANCE_RMS:.0f}"
         )
-    if args.strict and not m["d_rms_moments"] <= TARGET_DISTANCE_RMS:
+    if not m["d_rms_moments"] <= TARGET_DISTANCE_RMS:
         failures.append(
             f"arrival distance RMS over all three pairs {100 * m['d_rms_moments']:.2f} cm > "
             f"{100 * TARGET_DISTANCE_RMS:.0f}"
         )
-    for w_ in PAIRS if args.strict else ("front", "middle"):
+    for w_ in PAIRS:
         if not abs(m["h_" + w_]) <= TARGET_HEIGHT:
             failures.append(f"height error at the {w_} arrival {_cm(m['h_' + w_])} cm > {100 * TARGET_HEIGHT:.0f}")
     if m["missed_approach"] > 0:
@@ -304,10 +300,9 @@ def main(argv: list[str] | None = None) -> int:
     if failures:
         print("TARGETS MISSED (lidar): " + "; ".join(failures))
         return 1
-    rear = ", and the rear" if args.strict else ""
     print(
         f"targets met (lidar, Kalman attitude: distance RMS <= {100 * TARGET_DISTANCE_RMS:.0f} cm over the approach "
-        f"and the front/middle arrivals, height <= {100 * TARGET_HEIGHT:.0f} cm at the front and middle arrivals{rear})"
+        f"and over the front, middle and rear arrivals, height <= {100 * TARGET_HEIGHT:.0f} cm at each arrival)"
     )
     return 0
 

@@ -26,6 +26,10 @@ from suspension.task.scenario import Scenario
 DT = Scenario().physics.control_dt
 BIAS = math.radians(1.0)
 BLACKOUT_STEP = 60
+STEPS = 420
+"""Control steps of the traversal: past the rear wheels clearing the face (about step 385)."""
+PAIRS = {"front": (0, 3), "middle": (1, 4), "rear": (2, 5)}
+"""Wheel indices of each pair, in the order of suspension.sim.scene.WHEELS."""
 NOISELESS = dataclasses.replace(
     spec("lidar"),
     range_sigma=0.0,
@@ -54,6 +58,9 @@ class Traversal:
             "clean": TerrainPerception(NOISELESS),
             "clean_biased": TerrainPerception(NOISELESS),
             "blackout": TerrainPerception("lidar"),
+            "dead_reckoning": TerrainPerception(
+                dataclasses.replace(spec("lidar"), contact_relocalise=False, contact_odometry=False)
+            ),
         }
         seeds = {"lidar1": 1, "lidar2": 2, "lidar7": 7}
         obs = loop.reset(seed=0)
@@ -64,10 +71,12 @@ class Traversal:
         self.scans: dict[str, list[tuple[float, list[FaceDetection]]]] = {"clean": [], "clean_biased": []}
         self.blackout_state: list[tuple[float, float, float, int]] = []  # face s, odometry, distance, points
         self.odometry: list[tuple[float, float]] = []  # (odometry, true displacement) of lidar0
+        self.odometry_mean: list[float] = []  # the same of dead_reckoning (the mean over the wheels)
         self.arrivals: dict[str, int] = {}
+        self.contact_height: dict[str, float] = {}  # the arriving wheel's centre above the chassis centre, m
         face_x = sim.faces()[0].x
         x0 = float(sim.chassis_position()[0])
-        for k in range(330):
+        for k in range(STEPS):
             if k > 0:
                 obs = loop.step(None)
             if k == BLACKOUT_STEP:
@@ -88,10 +97,12 @@ class Traversal:
                 (blk.faces[0].s if blk.faces else math.nan, blk.odometry, d, len(blk.last_points))
             )
             self.odometry.append((self.perceptions["lidar0"].odometry, float(sim.chassis_position()[0]) - x0))
-            xw = sim.wheel_positions()[:, 0]
-            for pair, (a, b) in {"front": (0, 3), "middle": (1, 4)}.items():
-                if pair not in self.arrivals and max(xw[a], xw[b]) >= face_x - WHEEL_RADIUS:
+            self.odometry_mean.append(self.perceptions["dead_reckoning"].odometry)
+            xw = sim.wheel_positions()
+            for pair, (a, b) in PAIRS.items():
+                if pair not in self.arrivals and max(xw[a, 0], xw[b, 0]) >= face_x - WHEEL_RADIUS:
                     self.arrivals[pair] = k
+                    self.contact_height[pair] = float(xw[a, 2] - sim.chassis_position()[2])
 
 
 @pytest.fixture(scope="module")
@@ -133,10 +144,47 @@ def test_lidar_within_targets_on_the_32cm_step(run: Traversal, name: str) -> Non
     assert (est[approach, 0] < 50.0).all()
     err = est[approach] - truth[approach]
     assert math.sqrt(float(np.mean(err[:, 0] ** 2))) <= 0.02
-    for pair in ("front", "middle"):
+    for pair in PAIRS:
         k = run.arrivals[pair]
         assert abs(est[k, 0] - truth[k, 0]) <= 0.02, pair
         assert abs(est[k, 1] - truth[k, 1]) <= 0.01, pair
+
+
+def test_without_wheel_contact_the_rear_arrival_is_lost(run: Traversal) -> None:
+    # The same lidar with odometry alone after the scan loses the face: the stalls' spin carries it off.
+    est, truth = np.array(run.out["dead_reckoning"]), np.array(run.observed)
+    k = run.arrivals["rear"]
+    assert abs(est[k, 0] - truth[k, 0]) > 0.2
+    k = run.arrivals["front"]
+    assert abs(est[k, 0] - truth[k, 0]) <= 0.02  # the scan alone still holds the front arrival
+
+
+def test_contact_odometry_does_not_count_the_stalls_spin(run: Traversal) -> None:
+    odo, mean = np.array(run.odometry), np.array(run.odometry_mean)
+    k = run.arrivals["rear"]
+    assert abs(odo[k, 0] - odo[k, 1]) < 0.05 + 0.02 * odo[k, 1]
+    assert mean[k] - odo[k, 1] > 0.4  # the mean over the wheels has over-read two stalls by then
+
+
+def test_attitude_error_shows_in_the_contact_fix(run: Traversal) -> None:
+    clean, biased, truth = (np.array(run.out[n]) for n in ("clean", "clean_biased", "ideal"))
+    for pair in PAIRS:
+        k = run.arrivals[pair]
+        assert abs(clean[k, 0] - truth[k, 0]) < 0.003, pair
+        # A nose-up error swings the contact point, below the chassis centre, forward: by -tan(bias) z.
+        expected = -math.tan(BIAS) * run.contact_height[pair]
+        assert expected > 0.003
+        assert biased[k, 0] - clean[k, 0] == pytest.approx(expected, abs=0.0015), pair
+
+
+def test_face_retired_when_the_rear_wheels_clear_it(run: Traversal) -> None:
+    est, truth = np.array(run.out["lidar0"]), np.array(run.observed)
+    start = run.arrivals["front"]
+    true_gone = start + int(np.flatnonzero(truth[start:, 0] >= 50.0)[0])
+    # Retired: the estimate moves on from the step (to the scan's next edge, or to none).
+    est_gone = start + int(np.flatnonzero(np.abs(est[start:, 1] - 0.32) > 0.05)[0])
+    assert true_gone < STEPS - 10
+    assert abs(est_gone - true_gone) <= 5
 
 
 def _single_scan_rms(preset: str, approach: float, seeds: int = 8) -> float:
@@ -184,10 +232,11 @@ def test_attitude_bias_shows_up_as_height_error(run: Traversal) -> None:
     assert max(abs(h - 0.32) for h in heights) < 1e-3
 
 
-def test_full_dropout_leaves_odometry_alone(run: Traversal) -> None:
+def test_full_dropout_leaves_odometry_and_the_wheels(run: Traversal) -> None:
     state = np.array(run.blackout_state)
     latency_steps = round(spec("lidar").latency_s / DT)
-    after = state[BLACKOUT_STEP + latency_steps + 1 :]
+    # Until a wheel meets the face, only odometry moves the estimate.
+    after = state[BLACKOUT_STEP + latency_steps + 1 : run.arrivals["front"]]
     after = after[np.isfinite(after[:, 0])]
     assert len(after) > 100
     assert (after[:, 3] == 0).all()  # no returns at all
@@ -196,6 +245,13 @@ def test_full_dropout_leaves_odometry_alone(run: Traversal) -> None:
     assert np.ptp(after[:, 2]) > 1.0  # and the distance did fall, by odometry
     before = state[BLACKOUT_STEP - 20 : BLACKOUT_STEP, 0]
     assert np.ptp(before) > 0.0  # while scanning, the face was being re-measured
+    # With the scanner dark, the wheels' contact still finds the face at each arrival.
+    est, truth = np.array(run.out["blackout"]), np.array(run.observed)
+    k = run.arrivals["front"]
+    assert abs(state[k, 0] - state[k - 1, 0]) > 0.01  # relocalised there
+    for pair in PAIRS:
+        k = run.arrivals[pair]
+        assert abs(est[k, 0] - truth[k, 0]) <= 0.02, pair
 
 
 def test_odometry_follows_the_wheels_on_flat_ground(run: Traversal) -> None:
@@ -244,6 +300,8 @@ def test_find_faces_on_synthetic_profiles() -> None:
         ("elevation_bottom_deg", 0.0),
         ("odometry_noise", float("nan")),
         ("min_face_height", 0.0),
+        ("contact_relocalise", 1),
+        ("contact_odometry", "yes"),
     ],
 )
 def test_bad_preset_values_are_refused_with_the_field_named(field: str, value: object) -> None:

@@ -59,9 +59,21 @@ far level's points get sparser with range), so a 1 deg pitch error reads the
 few mm (the points lie below the chassis centre).
 
 **Odometry and the map.** Wheel odometry integrates the six wheel hinges'
-angle increments times the wheel radius (0.15 m), mean over the wheels, with a
-per-episode scale error ``N(0, odometry_scale_sigma)`` and white noise of
-``odometry_noise`` times each step's increment. A scan taken at odometry
+angle increments times the wheel radius (0.15 m), with a per-episode scale
+error ``N(0, odometry_scale_sigma)`` and white noise of ``odometry_noise``
+times each step's increment. Without ``contact_odometry`` the increment is the
+mean over the wheels. With it (the wheel contact sensing below), each wheel on
+the ground gives its own estimate of the chassis's horizontal advance,
+
+    a_i = R dtheta_i n_z,i - dx_i,
+
+its rolling times the vertical component of its contact normal (1 on level
+ground, 0 against a riser, where rolling lifts the wheel instead) minus the
+change ``dx_i`` of its offset ahead of the chassis centre (forward kinematics
+from the encoders, levelled by the estimated attitude: the suspension moving
+the chassis over its wheels); wheels in the air give none, and the increment
+is the smallest ``a_i`` (slip only over-reads the way the wheels turn: the
+wheel advancing least has slipped least). A scan taken at odometry
 ``s_k`` that finds a face at ``x_f`` ahead places it at ``s_k + x_f`` in the
 odometry frame; its result is applied ``latency_s`` after the scan
 (time-stamped, so latency delays the update and the odometry carries it to the
@@ -75,11 +87,34 @@ not is forgotten. Between scans, and when every
 return drops out, the distance is propagated by odometry alone:
 ``d = s_face - s``. So wheel slip makes it drift. On the 32 cm step the
 passive rover stalls as each wheel pair meets the face while its wheels spin
-(wheel odometry over-reads by about 0.3 m per stall): the lidar's steep beams
-keep the face in view until the front wheels have climbed (distance about
-0.55 m), so the middle wheels' arrival is still read to a cm, but by the rear
-wheels' the estimate has been carried through the middle wheels' stall and is
-off by tens of cm. A face is retired, as the simulator retires it, once the
+(the mean wheel odometry over-reads by about 0.3 m per stall), and the lidar's
+steep beams lose the face once the front wheels have climbed (distance about
+0.55 m): without the wheel contact sensing the rear wheels' arrival is read
+metres off (the face retired early, the scan's next edge taken for it).
+
+**Wheel contact** (``contact_relocalise``, ``contact_odometry``). The sensing
+assumption: the rover knows which of its wheels touch the terrain and the
+direction of each contact's normal in its own frame (wheel load / hub force
+sensing, or the contact angle estimated from the suspension's kinematics and
+the drive torque rising against a stalled wheel), and where each wheel is
+relative to the chassis (encoders and the five-bar's forward kinematics). The
+simulator supplies them from MuJoCo's contacts (``data.contact``, the wheel
+geoms against the terrain's) and the wheel bodies' positions expressed in the
+chassis frame, exactly (no noise is added: encoders and contact detection are
+far finer than the scan); both are levelled by the *estimated* attitude, so an
+attitude error ``delta`` still shows, as about ``-delta z_c`` in a contact
+point at height ``z_c`` below the chassis centre. A contact whose normal is
+within ``CONTACT_MAX_ELEVATION_DEG`` (45 deg) of horizontal and pushes the
+wheel back is on a face: the face is at the contact point, the wheel centre
+minus a wheel radius along the normal, ``x_c`` ahead of the chassis centre,
+so the mapped face within ``TOUCH_GATE`` of ``s + x_c`` is moved there (its
+variance set to ``CONTACT_SIGMA**2``): every update while the wheel presses on
+it, through the stall. A face the wheels have met is kept until the rearmost
+wheel has met it too and no wheel presses on it (then, as before, until the
+estimated distance falls below the rearmost wheel's offset minus a wheel
+radius), unless odometry puts it more than ``RETIRE_SLACK`` behind that.
+
+A face is retired, as the simulator retires it, once the
 estimated distance falls below the rearmost wheel's offset (forward
 kinematics from the encoders, rotated by the estimated attitude) minus a wheel
 radius; the next face is the nearest one not retired; with none the output is
@@ -125,7 +160,8 @@ shared reference ``sensors.md``):
     zed-sdk 425). Dropout 5 % (stereo loses texture-poor patches; more on
     textureless faces is not modelled).
 
-Both non-ideal presets: wheel odometry scale error 1 % and noise 2 % (wheel
+Both non-ideal presets: wheel contact sensing on (``contact_relocalise`` and
+``contact_odometry``), wheel odometry scale error 1 % and noise 2 % (wheel
 plus IMU odometry reaches about 3 % over 650 m, Kilic et al. 2021; flat-ground
 slip of a few % is left to the physics, which produces it), sensor mount
 pitch error ``N(0, 0.1 deg)`` per episode (the residual after calibration; an
@@ -225,6 +261,8 @@ class PerceptionSpec:
     """Smallest height change reported as a face, m."""
     contact_relocalise: bool = False
     """Relocalise a mapped face when a wheel meets it (wheel contact sensing; see the module docstring)."""
+    contact_odometry: bool = False
+    """Odometry from the wheels on the ground, by the contact angle and the suspension's kinematics (see above)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -250,8 +288,9 @@ class PerceptionSpec:
         check_range("odometry_scale_sigma", self.odometry_scale_sigma, 0.0, 0.2)
         check_range("odometry_noise", self.odometry_noise, 0.0, 1.0)
         check_range("min_face_height", self.min_face_height, 0.01, 0.3, unit="m")
-        if not isinstance(self.contact_relocalise, bool):
-            raise SettingsError(f"contact_relocalise={self.contact_relocalise!r} is not valid: true or false")
+        for name in ("contact_relocalise", "contact_odometry"):
+            if not isinstance(getattr(self, name), bool):
+                raise SettingsError(f"{name}={getattr(self, name)!r} is not valid: true or false")
 
     def sigma(self, r: Array | float) -> Array | float:
         """Range noise standard deviation at range ``r``, m."""
@@ -267,6 +306,7 @@ _COMMON = {
     "odometry_noise": 0.02,
     "mount_pitch_sigma_deg": 0.1,
     "contact_relocalise": True,
+    "contact_odometry": True,
 }
 
 SPECS: dict[str, PerceptionSpec] = {
@@ -554,6 +594,7 @@ class TerrainPerception:
         self._next_scan = 0.0
         self._pending: list[_Pending] = []
         self._wheel_angles: Array | None = None
+        self._wheel_x: Array | None = None
         self.relocalisations = 0
         """Updates at which a wheel's contact relocalised a mapped face."""
 
@@ -606,37 +647,59 @@ class TerrainPerception:
             return distance, height
         self._bind(sim)
         self.time += dt
-        self._odometry(sim)
-        if self.time >= self._next_scan - _EPS_T:
-            self._scan(sim, pitch, roll)
-            self._next_scan = max(self._next_scan + 1.0 / self.spec.rate_hz, self.time + _EPS_T)
-        while self._pending and self._pending[0].release_t <= self.time + _EPS_T:
-            self._fuse(self._pending.pop(0))
         d = sim.data
         xmat = d.xmat[self._chassis].reshape(3, 3)
         level = level_rotation(pitch, roll)
         # Wheel centres relative to the chassis centre in the chassis frame (forward kinematics from the
         # encoders), levelled by the estimated attitude.
         wheels = ((d.xpos[self._wheel_body] - d.xpos[self._chassis]) @ xmat) @ level.T
-        if self.spec.contact_relocalise:
-            self._relocalise(sim, xmat, level, wheels)
+        sensing = self.spec.contact_relocalise or self.spec.contact_odometry
+        contacts = self.wheel_contacts(sim, xmat, level) if sensing else None
+        self._odometry(sim, wheels, contacts)
+        if self.time >= self._next_scan - _EPS_T:
+            self._scan(sim, pitch, roll)
+            self._next_scan = max(self._next_scan + 1.0 / self.spec.rate_hz, self.time + _EPS_T)
+        while self._pending and self._pending[0].release_t <= self.time + _EPS_T:
+            self._fuse(self._pending.pop(0))
+        if contacts is not None and self.spec.contact_relocalise:
+            self._relocalise(self.face_contacts(contacts, wheels))
         self._retire(wheels)
         if not self.faces:
             return NO_OBSTACLE_DISTANCE, 0.0
         face0 = self.faces[0]
         return face0.s - self.odometry, face0.height
 
-    def _odometry(self, sim: RoverSim) -> None:
+    def _odometry(self, sim: RoverSim, wheels: Array, contacts: tuple[Array, Array, Array] | None) -> None:
         angles = sim.data.qpos[self._wheel_qpos].copy()
         noise = float(self._rng.standard_normal())
-        if self._wheel_angles is not None:
-            step = float(np.mean(angles - self._wheel_angles)) * WHEEL_RADIUS
+        if self._wheel_angles is not None and self._wheel_x is not None:
+            roll = (angles - self._wheel_angles) * WHEEL_RADIUS
+            if self.spec.contact_odometry and contacts is not None:
+                step = self._contact_step(roll, wheels[:, 0] - self._wheel_x, contacts)
+            else:
+                step = float(np.mean(roll))
             ds = step * (1.0 + self.odometry_scale) * (1.0 + self.spec.odometry_noise * noise)
             self.odometry += ds
             grow = ODOMETRY_DRIFT**2 * abs(ds)
             for f in self.faces:
                 f.var += grow
         self._wheel_angles = angles
+        self._wheel_x = wheels[:, 0].copy()
+
+    @staticmethod
+    def _contact_step(roll: Array, dx: Array, contacts: tuple[Array, Array, Array]) -> float:
+        """The chassis's advance from the wheels on the ground: see the module docstring's odometry."""
+        wheel, _, nz = contacts
+        # Per wheel, the smallest share of its rolling that is horizontal (the contact's normal's vertical
+        # component: 1 on level ground, 0 against a riser); wheels without a contact are in the air.
+        share = np.full(len(roll), np.inf)
+        np.minimum.at(share, wheel, np.clip(nz, 0.0, 1.0))
+        on = np.isfinite(share)
+        if not on.any():
+            return float(np.mean(roll - dx))
+        advance = roll[on] * share[on] - dx[on]
+        # Slip only ever over-reads the way the wheels turn: the wheel advancing least has slipped least.
+        return float(advance.min() if float(np.mean(roll)) >= 0.0 else advance.max())
 
     def _scan(self, sim: RoverSim, pitch: float, roll: float) -> None:
         s = self.spec
@@ -710,32 +773,41 @@ class TerrainPerception:
                 f.missed += 1
         self.faces = sorted((f for f in self.faces if f.missed < MAX_MISSES), key=lambda f: f.s)
 
-    def face_contacts(self, sim: RoverSim, xmat: Array, level: Array, wheels: Array) -> list[tuple[int, float]]:
-        """(wheel index, contact point's x ahead of the chassis centre) of every wheel contact on a face.
+    def wheel_contacts(self, sim: RoverSim, xmat: Array, level: Array) -> tuple[Array, Array, Array]:
+        """(wheel index, normal's x, normal's z) of every contact between a wheel and the terrain.
 
-        A contact is on a face when its normal (terrain to wheel, in the chassis frame, levelled by the
-        estimated attitude) is within :data:`CONTACT_MAX_ELEVATION_DEG` of horizontal and pushes the wheel
-        back. The point is the wheel centre minus a wheel radius along the normal.
+        The normal points from the terrain into the wheel, in the chassis frame (the contact sensing is the
+        rover's own), levelled by the estimated attitude.
         """
         d = sim.data
         n = d.ncon
         if not n:
-            return []
+            return np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)
         geom = d.contact.geom[:n]
         sign = self._pair_sign[geom @ self._pair_stride]
+        on = np.flatnonzero(sign)
         to_level = level @ xmat.T  # world -> chassis (the true pose: kinematics) -> level (estimated attitude)
-        nx = (d.contact.frame[:n, :3] @ to_level[0]) * sign
+        normal = (d.contact.frame[on, :3] @ to_level[[0, 2]].T) * sign[on, None]
+        return self._wheel_of_geom[geom[on]].max(axis=1), normal[:, 0], normal[:, 1]
+
+    @staticmethod
+    def face_contacts(contacts: tuple[Array, Array, Array], wheels: Array) -> list[tuple[int, float]]:
+        """(wheel index, contact point's x ahead of the chassis centre) of every wheel contact on a face.
+
+        A contact is on a face when its normal is within :data:`CONTACT_MAX_ELEVATION_DEG` of horizontal
+        and pushes the wheel back. The point is the wheel centre minus a wheel radius along the normal.
+        """
+        wheel, nx, _ = contacts
         on_face = np.flatnonzero(nx < -math.cos(math.radians(CONTACT_MAX_ELEVATION_DEG)))
         if not len(on_face):
             return []
-        idx = self._wheel_of_geom[geom[on_face]].max(axis=1)
+        idx = wheel[on_face]
         x = wheels[idx, 0] - WHEEL_RADIUS * nx[on_face]
         return list(zip(idx.tolist(), x.tolist(), strict=True))
 
-    def _relocalise(self, sim: RoverSim, xmat: Array, level: Array, wheels: Array) -> None:
+    def _relocalise(self, touches: list[tuple[int, float]]) -> None:
         for f in self.faces:
             f.pressed = set()
-        touches = self.face_contacts(sim, xmat, level, wheels)
         if not touches or not self.faces:
             return
         found: dict[int, list[float]] = {}
