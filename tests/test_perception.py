@@ -27,6 +27,7 @@ DT = Scenario().physics.control_dt
 BIAS = math.radians(1.0)
 BLACKOUT_STEP = 60
 STEPS = 420
+OVERREAD = 0.6
 """Control steps of the traversal: past the rear wheels clearing the face (about step 385)."""
 PAIRS = {"front": (0, 3), "middle": (1, 4), "rear": (2, 5)}
 """Wheel indices of each pair, in the order of suspension.sim.scene.WHEELS."""
@@ -58,6 +59,7 @@ class Traversal:
             "clean": TerrainPerception(NOISELESS),
             "clean_biased": TerrainPerception(NOISELESS),
             "blackout": TerrainPerception("lidar"),
+            "overread": TerrainPerception("lidar"),
             "dead_reckoning": TerrainPerception(
                 dataclasses.replace(spec("lidar"), contact_relocalise=False, contact_odometry=False)
             ),
@@ -66,6 +68,8 @@ class Traversal:
         obs = loop.reset(seed=0)
         for name, p in self.perceptions.items():
             p.reset(seed=seeds.get(name, 0))
+        # Odometry reading far too long (a gross scale error), so that it alone would retire the face early.
+        self.perceptions["overread"].odometry_scale = OVERREAD
         self.observed: list[tuple[float, float]] = []
         self.out: dict[str, list[tuple[float, float]]] = {k: [] for k in self.perceptions}
         self.scans: dict[str, list[tuple[float, list[FaceDetection]]]] = {"clean": [], "clean_biased": []}
@@ -175,6 +179,15 @@ def test_attitude_error_shows_in_the_contact_fix(run: Traversal) -> None:
         expected = -math.tan(BIAS) * run.contact_height[pair]
         assert expected > 0.003
         assert biased[k, 0] - clean[k, 0] == pytest.approx(expected, abs=0.0015), pair
+
+
+def test_a_met_face_waits_for_the_rear_wheels(run: Traversal) -> None:
+    # Odometry over-reading by 60 % puts the face behind the rear wheels before they reach it; the face is
+    # kept because the rear wheels have not met it yet, and their contact then relocalises it.
+    est, truth = np.array(run.out["overread"]), np.array(run.observed)
+    k = run.arrivals["rear"]
+    assert abs(est[k, 0] - truth[k, 0]) <= 0.02
+    assert abs(est[k, 1] - truth[k, 1]) <= 0.01
 
 
 def test_face_retired_when_the_rear_wheels_clear_it(run: Traversal) -> None:

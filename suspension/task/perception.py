@@ -185,6 +185,8 @@ from suspension.task.observation import NO_OBSTACLE_DISTANCE
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
+Contacts = tuple[NDArray[np.intp], Array, Array]
+"""Wheel-terrain contacts: (wheel index, levelled normal's x, its z), one entry per contact."""
 
 SENSOR_SITE = "terrain_sensor"
 """Name of the chassis site the scan is cast from."""
@@ -669,7 +671,7 @@ class TerrainPerception:
         face0 = self.faces[0]
         return face0.s - self.odometry, face0.height
 
-    def _odometry(self, sim: RoverSim, wheels: Array, contacts: tuple[Array, Array, Array] | None) -> None:
+    def _odometry(self, sim: RoverSim, wheels: Array, contacts: Contacts | None) -> None:
         angles = sim.data.qpos[self._wheel_qpos].copy()
         noise = float(self._rng.standard_normal())
         if self._wheel_angles is not None and self._wheel_x is not None:
@@ -687,7 +689,7 @@ class TerrainPerception:
         self._wheel_x = wheels[:, 0].copy()
 
     @staticmethod
-    def _contact_step(roll: Array, dx: Array, contacts: tuple[Array, Array, Array]) -> float:
+    def _contact_step(roll: Array, dx: Array, contacts: Contacts) -> float:
         """The chassis's advance from the wheels on the ground: see the module docstring's odometry."""
         wheel, _, nz = contacts
         # Per wheel, the smallest share of its rolling that is horizontal (the contact's normal's vertical
@@ -773,7 +775,7 @@ class TerrainPerception:
                 f.missed += 1
         self.faces = sorted((f for f in self.faces if f.missed < MAX_MISSES), key=lambda f: f.s)
 
-    def wheel_contacts(self, sim: RoverSim, xmat: Array, level: Array) -> tuple[Array, Array, Array]:
+    def wheel_contacts(self, sim: RoverSim, xmat: Array, level: Array) -> Contacts:
         """(wheel index, normal's x, normal's z) of every contact between a wheel and the terrain.
 
         The normal points from the terrain into the wheel, in the chassis frame (the contact sensing is the
@@ -791,7 +793,7 @@ class TerrainPerception:
         return self._wheel_of_geom[geom[on]].max(axis=1), normal[:, 0], normal[:, 1]
 
     @staticmethod
-    def face_contacts(contacts: tuple[Array, Array, Array], wheels: Array) -> list[tuple[int, float]]:
+    def face_contacts(contacts: Contacts, wheels: Array) -> list[tuple[int, float]]:
         """(wheel index, contact point's x ahead of the chassis centre) of every wheel contact on a face.
 
         A contact is on a face when its normal is within :data:`CONTACT_MAX_ELEVATION_DEG` of horizontal
