@@ -76,9 +76,10 @@ def test_view_opens_the_viewer_and_runs_the_closed_loop_in_real_time():
                 "--step-height",
                 "0.1",
                 "--realtime",
-                "20",
+                "50",
                 "--max-seconds",
-                "8",
+                "90",
+                "--exit-at-end",
             ],
             env=env,
             capture_output=True,
@@ -91,5 +92,6 @@ def test_view_opens_the_viewer_and_runs_the_closed_loop_in_real_time():
         xvfb.wait()
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    # At 20x real time the 0.1 m step is crossed within the 8 wall seconds, and the episode's end is reported.
+    # The closed loop ran in the viewer until the 0.1 m step was crossed, and the episode's end was reported
+    # (--max-seconds only guards against a hang; a loaded machine just takes longer).
     assert "passive: crossed at t=" in proc.stdout

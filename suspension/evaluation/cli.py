@@ -305,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument(
         "--max-seconds", type=_float, metavar="S", help="close the viewer after this many wall seconds (default: never)"
     )
+    view.add_argument("--exit-at-end", action="store_true", help="close the viewer when the episode ends")
     view.set_defaults(func=_view)
 
     _add_floor(sub)
@@ -732,6 +733,8 @@ def _view(args: argparse.Namespace) -> int:
                 if outcome:
                     print(f"{ctrl.name}: {outcome} at t={sim.time:.2f} s, peak pitch {math.degrees(peak):.2f} deg")
                 viewer.sync()
+            if outcome and args.exit_at_end:
+                break
             # Real time: wait until the wall clock catches up with the simulation.
             lag = sim.time / args.realtime - (time.perf_counter() - start)
             time.sleep(max(0.0, min(lag, 0.05)) if not outcome else 0.05)

@@ -12,7 +12,7 @@ Procedure (``python -m suspension.training.tuning pid``):
    (``configs/pid_start.yaml``: the schedule that first crossed the step; or
    ``configs/mpc_start.yaml``); the others are drawn within each parameter's
    range (:data:`PID_RANGE`, :data:`MPC_TUNED`). The study is stored in an
-   SQLite file (``--study``, default beside ``--out``), so an interrupted or
+   SQLite file (``--study``, default ``runs/tuning/<controller>_study.db``), so an interrupted or
    shorter search is resumed by rerunning the command: trials already in the
    study count towards ``--budget``.
 4. The best vector is written as YAML (``--out``) with a header recording the
@@ -233,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--start", type=Path, help="starting YAML (default: configs/pid_start.yaml, configs/mpc_start.yaml)")
     p.add_argument("--out", type=Path, help="output YAML (default: configs/pid.yaml, configs/mpc.yaml)")
     p.add_argument(
-        "--study", type=Path, help="optuna study, SQLite (a rerun resumes it; default: OUT's stem + _study.db)"
+        "--study", type=Path, help="optuna study, SQLite (a rerun resumes it; default: runs/tuning/CONTROLLER_study.db)"
     )
     args = p.parse_args(argv)
     if args.budget < 0:
@@ -257,11 +257,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_writable(out, directory=False)  # fail now, not after the search
     except (OSError, SettingsError, OutputError) as exc:
         p.error(f"{exc}")
-    study = args.study or out.with_name(out.stem + "_study.db")
+    # Never beside the packaged YAML: the study is a work file, and a stale one would be resumed.
+    study = args.study or Path("runs") / "tuning" / f"{args.controller}_study.db"
     try:
         check_writable(study, directory=False)
     except OutputError as exc:
         p.error(f"{exc}")
+    study.parent.mkdir(parents=True, exist_ok=True)  # input validated: the run may create its work files now
     best, _ = tune(
         base, budget=args.budget, seed=args.seed, heights=args.heights, seeds=args.train_seeds, study_path=study
     )
