@@ -16,6 +16,8 @@ from suspension.settings import check_choice, check_range
 
 INTEGRATORS = ("implicitfast", "implicit", "euler", "rk4")
 CONES = ("elliptic", "pyramidal")
+FRICTION_RANGE = (0.05, 3.0)
+"""Allowed sliding friction coefficient."""
 
 
 @dataclass(frozen=True)
@@ -92,7 +94,7 @@ class PhysicsSettings:
         check_range("timestep", self.timestep, 1e-4, 0.01, unit="s")
         check_choice("integrator", self.integrator, INTEGRATORS)
         check_choice("cone", self.cone, CONES)
-        check_range("friction", self.friction, 0.05, 3.0)
+        check_range("friction", self.friction, *FRICTION_RANGE)
         check_range("torsional_friction", self.torsional_friction, 0.0, 0.1, unit="m")
         check_range("rolling_friction", self.rolling_friction, 0.0, 0.01, unit="m")
         check_range("contact_timeconst", self.contact_timeconst, 2 * self.timestep, 0.1, unit="s")

@@ -20,7 +20,11 @@ The control-link servos are MuJoCo position actuators (P and D at the physics
 rate, implicit in the integrator). The paper's integral term is added here at
 the control rate as a target offset ``ki/kp * integral(error)``, clamped for
 anti-windup: with ki/kp = 0.18 /s it is slow enough that 50 Hz sampling is
-exact for practical purposes and costs nothing per substep.
+exact for practical purposes and costs nothing per substep. A per-link gain
+scale ``s`` (a unit's scatter about the nominal servo) multiplies that link's
+P, I and D: MuJoCo's kp and kv are scaled, the offset ratio
+``(s ki) / (s kp)`` is unchanged, and the clamp holds ``s ki * integral`` at
+the integral torque limit.
 
 A diverging simulation (non-finite state, a MuJoCo warning, or the five-bar
 closure opening past ``closure_tolerance``) raises :class:`SimulationError`.
@@ -46,6 +50,7 @@ from suspension.settings import check_range
 from suspension.sim.kinematics import LINK_LIMIT, FiveBar, FiveBarGeometry
 from suspension.sim.physics import PhysicsSettings
 from suspension.sim.scene import (
+    DEFAULT_SERVO_GAIN_SCALE,
     DRIVES,
     LINK_JOINTS,
     SERVOS,
@@ -112,6 +117,8 @@ class RoverSim:
         actuation: str = "servo",
         payload_kg: float = 0.0,
         rover: str = "fivebar",
+        payload_x: float = 0.0,
+        servo_gain_scale: tuple[float, float, float, float] = DEFAULT_SERVO_GAIN_SCALE,
     ) -> None:
         """Build and compile the scene.
 
@@ -121,13 +128,25 @@ class RoverSim:
             actuation: ``"servo"`` (active) or ``"passive"`` (torsion springs).
             payload_kg: Extra mass on the chassis, kg.
             rover: ``"fivebar"`` (default) or ``"rocker-bogie"`` (passive only).
+            payload_x: Fore-aft position of the payload on the chassis, m (+ forward).
+            servo_gain_scale: Per-link multiplier on the servos' P/I/D gains (paper order).
         """
         self.terrain: Terrain = terrain if terrain is not None else StepTerrain()
         self.physics = physics or PhysicsSettings()
         self.actuation = actuation
         self.payload_kg = payload_kg
         self.rover = rover
-        self.model = build_model(self.terrain, self.physics, actuation=actuation, payload_kg=payload_kg, rover=rover)
+        self.payload_x = payload_x
+        self.servo_gain_scale = servo_gain_scale
+        self.model = build_model(
+            self.terrain,
+            self.physics,
+            actuation=actuation,
+            payload_kg=payload_kg,
+            rover=rover,
+            payload_x=payload_x,
+            servo_gain_scale=servo_gain_scale,
+        )
         self.data = mujoco.MjData(self.model)
         # A view into MjData's warning counters (the data object lives as long as the sim), read every step.
         self._warning_number = self.data.warning.number
@@ -173,6 +192,13 @@ class RoverSim:
         self._imu_per_control = self.physics.imu_per_control
         self._imu_every = self._substeps // self._imu_per_control
         self._integral = np.zeros(4)
+        # The I term's torque, ki * scale * integral, is clamped per link at the integral limit; its target
+        # offset (ki * scale) / (kp * scale) * integral = ki / kp * integral does not depend on the scale.
+        ki = self.physics.servo_ki
+        self._integral_limit = (
+            self.physics.servo_integral_limit / (ki * np.asarray(servo_gain_scale, dtype=float)) if ki > 0.0 else None
+        )
+        self._integral_floor = -self._integral_limit if self._integral_limit is not None else None
         self._warnings = 0
         self._closure: float | None = None  # closure violation of the current state, once computed
         self.reset()
@@ -258,9 +284,9 @@ class RoverSim:
             ki, kp = self.physics.servo_ki, self.physics.servo_kp
             self._integral += error * self.physics.control_dt
             # maximum/minimum with out= rather than np.clip: the same values, cheaper on 4-vectors every step.
-            if ki > 0.0:
-                lim = self.physics.servo_integral_limit / ki
-                np.minimum(np.maximum(self._integral, -lim, out=self._integral), lim, out=self._integral)
+            lim, floor = self._integral_limit, self._integral_floor
+            if lim is not None and floor is not None:
+                np.minimum(np.maximum(self._integral, floor, out=self._integral), lim, out=self._integral)
             offset = (ki / kp) * self._integral if kp > 0.0 else 0.0
             cmd = targets + offset
             d.ctrl[self._servo] = np.minimum(np.maximum(cmd, -LINK_LIMIT, out=cmd), LINK_LIMIT, out=cmd)

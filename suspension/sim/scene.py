@@ -13,7 +13,7 @@ from pathlib import Path
 
 import mujoco
 
-from suspension.settings import check_choice, check_range
+from suspension.settings import SettingsError, check_choice, check_range
 from suspension.sim.physics import PhysicsSettings
 from suspension.sim.terrain import Terrain
 
@@ -38,6 +38,22 @@ WHEELS = (
 DRIVES = tuple(w.replace("wheel_", "drive_") for w in WHEELS)
 WHEEL_RADIUS = 0.15
 PAYLOAD_RANGE = (0.0, 30.0)
+PAYLOAD_X_RANGE = (-0.2, 0.2)
+"""Allowed fore-aft position of the payload's centre on the chassis, m: its 0.30 m box stays on the 0.736 m deck."""
+SERVO_GAIN_SCALE_RANGE = (0.5, 2.0)
+"""Allowed per-link multiplier on the servo's P/I/D gains."""
+DEFAULT_SERVO_GAIN_SCALE = (1.0, 1.0, 1.0, 1.0)
+"""The nominal servos: every link's gains as in :class:`~suspension.sim.physics.PhysicsSettings`."""
+
+
+def check_servo_gain_scale(scale: tuple[float, ...]) -> None:
+    """Raise :class:`~suspension.settings.SettingsError` unless ``scale`` is four multipliers in range."""
+    if not isinstance(scale, tuple) or len(scale) != len(SERVOS):
+        raise SettingsError(
+            f"servo gain scale={scale!r} must be {len(SERVOS)} values, one per link ({', '.join(SERVOS)})"
+        )
+    for name, k in zip(SERVOS, scale, strict=True):
+        check_range(f"servo gain scale of {name}", k, *SERVO_GAIN_SCALE_RANGE)
 
 
 def asset_path(name: str) -> Path:
@@ -72,6 +88,8 @@ def build_spec(
     actuation: str = "servo",
     payload_kg: float = 0.0,
     rover: str = "fivebar",
+    payload_x: float = 0.0,
+    servo_gain_scale: tuple[float, float, float, float] = DEFAULT_SERVO_GAIN_SCALE,
 ) -> mujoco.MjSpec:
     """The scene spec with terrain, payload and every physics setting applied.
 
@@ -81,11 +99,16 @@ def build_spec(
         actuation: ``"servo"`` or ``"passive"``.
         payload_kg: Extra mass on top of the chassis, kg.
         rover: ``"fivebar"`` or ``"rocker-bogie"`` (passive only).
+        payload_x: Fore-aft position of the payload's centre on the chassis, m (+ forward).
+        servo_gain_scale: Per-link multiplier on the servos' P and D gains (paper order; the I
+            term is applied by :class:`~suspension.sim.rover.RoverSim`).
     """
     physics = physics or PhysicsSettings()
     check_choice("rover", rover, ROVERS)
     check_choice("actuation", actuation, ACTUATIONS)
     check_range("payload", payload_kg, *PAYLOAD_RANGE, unit="kg")
+    check_range("payload x", payload_x, *PAYLOAD_X_RANGE, unit="m")
+    check_servo_gain_scale(servo_gain_scale)
     if rover == "rocker-bogie" and actuation != "passive":
         raise ValueError("the rocker-bogie has no actuated links: only passive actuation applies")
     spec = mujoco.MjSpec.from_file(str(asset_path(SCENES[rover])))
@@ -120,10 +143,11 @@ def build_spec(
         eq.solref = [physics.closure_timeconst, 1.0]
 
     servo_on = actuation == "servo"
-    for name in SERVOS if rover == "fivebar" else ():
+    for name, scale in zip(SERVOS, servo_gain_scale, strict=True) if rover == "fivebar" else ():
         act = spec.actuator(name)
-        kp = physics.servo_kp if servo_on else 0.0
-        kd = physics.servo_kd if servo_on else 0.0
+        # A unit's gains scatter about the nominal ones (motor constant, gearing, temperature): scale each link's.
+        kp = physics.servo_kp * scale if servo_on else 0.0
+        kd = physics.servo_kd * scale if servo_on else 0.0
         act.gainprm[0] = kp
         act.biasprm[1] = -kp
         act.biasprm[2] = -kd
@@ -144,7 +168,7 @@ def build_spec(
         chassis = spec.body("chassis")
         payload = chassis.add_body()
         payload.name = "payload"
-        payload.pos = [0.0, 0.0, 0.115]
+        payload.pos = [payload_x, 0.0, 0.115]
         geom = payload.add_geom()
         geom.name = "payload"
         geom.type = mujoco.mjtGeom.mjGEOM_BOX
@@ -164,6 +188,17 @@ def build_model(
     actuation: str = "servo",
     payload_kg: float = 0.0,
     rover: str = "fivebar",
+    payload_x: float = 0.0,
+    servo_gain_scale: tuple[float, float, float, float] = DEFAULT_SERVO_GAIN_SCALE,
 ) -> mujoco.MjModel:
     """Compile :func:`build_spec`'s scene into an :class:`mujoco.MjModel`."""
-    return build_spec(terrain, physics, actuation=actuation, payload_kg=payload_kg, rover=rover).compile()
+    spec = build_spec(
+        terrain,
+        physics,
+        actuation=actuation,
+        payload_kg=payload_kg,
+        rover=rover,
+        payload_x=payload_x,
+        servo_gain_scale=servo_gain_scale,
+    )
+    return spec.compile()

@@ -18,6 +18,7 @@ own seed, so a terrain is a value: equal fields, equal ground.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -29,6 +30,10 @@ from suspension.settings import check_range
 STEP_HEIGHT_RANGE = (0.0, 0.45)
 APPROACH_RANGE = (0.5, 20.0)
 ROUGHNESS_RANGE = (0.0, 0.1)
+FACE_YAW_RANGE = (-30.0, 30.0)
+"""Allowed yaw of a step's face to the path, deg (beyond 30 deg a step is more a ramp across the path than a face)."""
+EDGE_RADIUS_RANGE = (0.0, 0.15)
+"""Allowed rounding radius of a step's top edge, m (at most the wheel radius, and at most the step height)."""
 FINISH_MARGIN = 0.05
 """How far past the last face every wheel centre must be to count as across, m."""
 WHEELBASE = 1.36
@@ -103,19 +108,42 @@ class _OneFace(_FlatStart):
 
 @dataclass(frozen=True)
 class StepTerrain(_OneFace):
-    """Flat ground with one step up (a vertical face across the path)."""
+    """Flat ground with one step up: a vertical face across the path, optionally yawed and with a rounded edge.
+
+    The face is a vertical plane through ``(x_f, 0)`` (``x_f`` = :meth:`faces`'s
+    ``x``: where the face crosses the rover's centre line) rotated by
+    ``yaw_deg`` about z; at lateral offset ``y`` it stands at
+
+        x_face(y) = x_f - y tan(yaw)
+
+    so a positive yaw brings it to the left wheels first (by
+    ``2 * 0.34 tan(yaw)`` m of travel before the right ones). A rounded top
+    edge of radius ``r`` replaces the corner by a quarter cylinder: the face is
+    vertical from the ground to ``h - r``, then the arc
+    ``(u - r)^2 + (z - (h - r))^2 = r^2`` (``u`` the distance past the face)
+    meets the top at ``u = r``. It is built from a box under the arc, a capsule
+    along the edge (capsule contacts are MuJoCo's smoothest: the wheels are
+    capsules too) and the top box from ``u = r`` on; every part shares the
+    edge's tangent lines, so the surface has no step of its own.
+    """
 
     height: float = 0.32
     """Step height, m; 0 gives flat ground. The paper's step is 0.32 m."""
 
     approach: float = 3.0
-    """Distance from the front wheel axle at rest to the face, m."""
+    """Distance from the front wheel axle at rest to the face (on the centre line), m."""
 
     length: float = 12.0
     """Length of the step's top, m: long enough that the whole rover ends on top and stays there."""
 
     width: float = 3.0
-    """Width of the step across the path, m."""
+    """Width of the step across the path, m (a yawed step is widened so the rover stays on its top)."""
+
+    yaw_deg: float = 0.0
+    """The face's rotation about z relative to the path, deg (0: square; positive: the left wheels meet it first)."""
+
+    edge_radius: float = 0.0
+    """Rounding radius of the top edge, m (0: the sharp edge; at most the step height)."""
 
     name = "step"
 
@@ -124,17 +152,63 @@ class StepTerrain(_OneFace):
         check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
         check_range("step length", self.length, 2.0, 50.0, unit="m")
         check_range("step width", self.width, 1.0, 50.0, unit="m")
+        check_range("face yaw", self.yaw_deg, *FACE_YAW_RANGE, unit="deg")
+        top = min(EDGE_RADIUS_RANGE[1], self.height)
+        check_range("edge radius", self.edge_radius, EDGE_RADIUS_RANGE[0], top, unit="m")
 
     def faces(self, front_axle_x: float) -> tuple[Face, ...]:
-        """The obstacle faces, given the front axle's rest x in the world."""
+        """The obstacle faces, given the front axle's rest x in the world (x where a face crosses the centre line)."""
         if self.height == 0.0:
             return ()
         return (Face(x=front_axle_x + self.approach, height=self.height),)
 
     def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
-        """Add the step's geom to ``spec``'s world body (contact settings are applied later)."""
+        """Add the step's geoms to ``spec``'s world body (contact settings are applied later)."""
         for face in self.faces(front_axle_x):
-            _box(spec, "step", face.x, face.x + self.length, -self.width / 2, self.width / 2, face.height)
+            if self.yaw_deg == 0.0 and self.edge_radius == 0.0:
+                # Today's step, geom for geom (the paper protocol's model must not change by a bit).
+                _box(spec, "step", face.x, face.x + self.length, -self.width / 2, self.width / 2, face.height)
+            else:
+                self._add_shaped(spec, face)
+
+    def _add_shaped(self, spec: mujoco.MjSpec, face: Face) -> None:
+        """The yawed and/or rounded step, from parts placed in the face's frame (u past the face, v along it)."""
+        yaw = math.radians(self.yaw_deg)
+        cu, su = math.cos(yaw), math.sin(yaw)
+        # Widen a yawed step by the lateral drift of the path over its length, so the rover stays on top.
+        width = self.width + 2.0 * self.length * abs(su)
+        h, r = face.height, self.edge_radius
+        quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        default = spec.find_default("terrain")
+
+        def world(u: float, v: float) -> tuple[float, float]:
+            return face.x + u * cu - v * su, u * su + v * cu
+
+        def box(name: str, u0: float, u1: float, top: float) -> None:
+            if top <= 0.0 or u1 <= u0:
+                return
+            x, y = world((u0 + u1) / 2, 0.0)
+            spec.worldbody.add_geom(
+                default=default,
+                name=name,
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[(u1 - u0) / 2, width / 2, top / 2],
+                pos=[x, y, top / 2],
+                quat=quat,
+            )
+
+        box("step", r, self.length, h)
+        if r > 0.0:
+            box("step_riser", 0.0, r, h - r)
+            x0, y0 = world(r, -width / 2)
+            x1, y1 = world(r, width / 2)
+            spec.worldbody.add_geom(
+                default=default,
+                name="step_edge",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                size=[r, 0.0, 0.0],
+                fromto=[x0, y0, h - r, x1, y1, h - r],
+            )
 
 
 @dataclass(frozen=True)
