@@ -53,6 +53,18 @@ Where the figures come from (values per axis):
 
 Figures marked "assumed" are not on the cited data sheet; they are stated so
 that anyone can change them in :data:`SPECS`.
+
+**Mount misalignment** (:class:`ImuMount`). An IMU bolted to the chassis is
+rotated from the chassis frame by a small fixed angle: pitch ``dp`` (nose-up)
+and roll ``dr`` (left side up), in the chassis's own Euler convention. With
+``M = R_y(-dp) R_x(dr)`` the IMU's frame in the chassis frame, the IMU reads
+every vector ``v`` (angular rate, specific force) as
+
+    v_imu = M^T v_chassis
+
+before its own noise. At rest the estimator then sees gravity as a chassis
+pitched by ``dp`` and rolled by ``dr``: it reports the IMU's attitude, an
+error the estimator cannot observe (nothing else measures the chassis's tilt).
 """
 
 from __future__ import annotations
@@ -165,6 +177,9 @@ SPECS: dict[str, ImuSpec] = {
 PRESETS = tuple(SPECS)
 """Preset names, for ``--imu-noise``."""
 
+IMU_MOUNT_RANGE = (-5.0, 5.0)
+"""Allowed pitch and roll misalignment of the IMU mount, deg (a few times the worst uncalibrated mount)."""
+
 
 def spec(preset: str) -> ImuSpec:
     """The figures of ``preset`` (one of :data:`PRESETS`)."""
@@ -222,4 +237,41 @@ class ImuNoise:
         biases = np.cumsum(steps, axis=0)
         out += biases + self._white * draws[:, 6:]
         self.bias = biases[-1].copy()
+        return out
+
+
+def mount_rotation(pitch_deg: float, roll_deg: float) -> Array:
+    """The IMU's frame in the chassis frame, ``R_y(-pitch) R_x(roll)`` (pitch nose-up, roll left-up)."""
+    check_range("imu mount pitch", pitch_deg, *IMU_MOUNT_RANGE, unit="deg")
+    check_range("imu mount roll", roll_deg, *IMU_MOUNT_RANGE, unit="deg")
+    p, r = math.radians(pitch_deg), math.radians(roll_deg)
+    cp, sp, cr, sr = math.cos(p), math.sin(p), math.cos(r), math.sin(r)
+    ry = np.array([[cp, 0.0, -sp], [0.0, 1.0, 0.0], [sp, 0.0, cp]])  # R_y(-p)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return ry @ rx
+
+
+class ImuMount:
+    """An IMU mounted with a fixed pitch and roll misalignment: rotates clean chassis-frame readings into its frame."""
+
+    def __init__(self, pitch_deg: float = 0.0, roll_deg: float = 0.0) -> None:
+        """Set up the mount.
+
+        Args:
+            pitch_deg: Mount pitch misalignment, deg (nose-up positive).
+            roll_deg: Mount roll misalignment, deg (left side up positive).
+        """
+        self.rotation = mount_rotation(pitch_deg, roll_deg)
+        """The IMU's frame in the chassis frame (module docstring's ``M``)."""
+        self.aligned = pitch_deg == 0.0 and roll_deg == 0.0
+        """Whether the mount is exact (readings pass through unchanged)."""
+
+    def rotate(self, clean: Array) -> Array:
+        """Readings of samples ``clean`` (n, 6), gyro xyz and accel xyz in the chassis frame, in the IMU's frame."""
+        if self.aligned:
+            return clean
+        out = np.empty_like(clean, dtype=float)
+        # Rows are vectors: (M^T v^T)^T = v M.
+        out[:, :3] = clean[:, :3] @ self.rotation
+        out[:, 3:] = clean[:, 3:] @ self.rotation
         return out

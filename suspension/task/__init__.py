@@ -10,6 +10,8 @@ and the controllers, environments and harness above:
 * :mod:`~suspension.task.rules`: the episode rules (crossed, flipped,
   overturned, stalled, time limit; the paper's 20 deg / 10 deg / 430-step rules);
 * :mod:`~suspension.task.loop`: :func:`build_loop`, the one closed-loop builder;
+* :mod:`~suspension.task.protocol`: protocols (``paper``, ``field``: YAML files in ``protocols/``), the
+  world each episode seed draws from stated ranges;
 * :mod:`~suspension.task.perception`: terrain perception from a simulated scan line and wheel odometry
   (presets `ideal`, `lidar`, `stereo`; not yet wired into the closed loop, which uses `ideal` values).
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from suspension.estimation.base import Estimate, Estimator, euler_rates, update_many
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, make_estimator
-from suspension.estimation.imu import ImuNoise
+from suspension.estimation.imu import ImuMount, ImuNoise
 from suspension.sim.rover import RoverSim
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
 from suspension.task.perception import TerrainPerception
@@ -37,6 +37,7 @@ class ClosedLoop:
         imu_noise: str = "ideal",
         estimator: str = DEFAULT_ESTIMATOR,
         perception: str = "ideal",
+        imu_mount_deg: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         """Wire the sim to an IMU noise model and an estimator.
 
@@ -46,8 +47,11 @@ class ClosedLoop:
             estimator: Estimator name.
             perception: Terrain-perception preset (:data:`suspension.task.perception.PRESETS`):
                 ``ideal`` hands over the map's exact distance and height, as the paper did.
+            imu_mount_deg: The IMU mount's (pitch, roll) misalignment, deg: the readings are
+                rotated by it before the noise, so the estimator reports the IMU's attitude.
         """
         self.sim = sim
+        self.mount = ImuMount(*imu_mount_deg)
         hz = sim.physics.imu_hz
         self.noise = ImuNoise(imu_noise, hz)
         self.estimator: Estimator = make_estimator(estimator, imu_hz=hz, preset=imu_noise, truth=self.truth)
@@ -68,7 +72,7 @@ class ClosedLoop:
         self.estimator.reset(seed=seed)
         self.speed = speed
         # The estimator starts from one still reading, as a rover powering up would.
-        clean = self.sim.imu()[None, :]
+        clean = self.mount.rotate(self.sim.imu()[None, :])
         self.last_imu = self.noise.corrupt(clean)
         self.estimate = update_many(self.estimator, self.last_imu, self._dt_imu)
         # Its own stream: the same seed must not give the IMU and the scan the same random draws.
@@ -98,14 +102,14 @@ class ClosedLoop:
         return distance, height
 
     def sense(self, clean: Array) -> None:
-        """Corrupt clean IMU samples, shape (n, 6), and feed them to the estimator in order.
+        """Rotate clean IMU samples, shape (n, 6), into the IMU's mount, corrupt them and feed them to the estimator.
 
         :meth:`step` calls it with the control period the sim just produced;
         replaying recorded samples through it (any number of periods at once:
         the noise is drawn row by row) reproduces the estimate of a run without
         stepping the physics.
         """
-        noisy = self.noise.corrupt(clean)
+        noisy = self.noise.corrupt(self.mount.rotate(clean))
         self.last_imu = noisy[-self._per_control :]
         if len(noisy):
             # One call for the whole batch: the filter builds an estimate for the last sample only.
@@ -141,7 +145,8 @@ def build_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> C
     """The closed loop (sim + IMU + estimator) for a scenario, an actuation and an episode seed.
 
     Args:
-        scenario: The scenario (terrain, plant, payload, rover, IMU preset, estimator).
+        scenario: The scenario (terrain, plant, payload, servo gain scatter, rover, IMU preset and mount,
+            estimator, perception).
         actuation: ``servo`` or ``passive``.
         seed: The episode seed (seeded terrains draw from it); default the scenario's.
     """
@@ -151,7 +156,13 @@ def build_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> C
         actuation=actuation,
         payload_kg=scenario.payload_kg,
         rover=scenario.rover,
+        payload_x=scenario.payload_x,
+        servo_gain_scale=scenario.servo_gain_scale,
     )
     return ClosedLoop(
-        sim, imu_noise=scenario.imu_noise, estimator=scenario.estimator, perception=scenario.perception
+        sim,
+        imu_noise=scenario.imu_noise,
+        estimator=scenario.estimator,
+        perception=scenario.perception,
+        imu_mount_deg=scenario.imu_mount_deg,
     )

@@ -6,6 +6,12 @@ terrain registry (:mod:`suspension.task.terrains`), which builds the terrain for
 an episode seed; everything else is the plant (:class:`PhysicsSettings`, with
 the friction and spring rate given here), the payload, the sensing (IMU noise
 preset, attitude estimator) and the episode's time limit.
+
+The world fields (``payload_x``, ``face_yaw_deg``, ``edge_radius``,
+``servo_gain_scale``, ``imu_mount_deg``) default to the paper's world (a
+centred payload, a square sharp-edged step, nominal servos, an aligned IMU),
+which builds exactly today's model; a protocol
+(:mod:`suspension.task.protocol`) draws them per episode seed.
 """
 
 from __future__ import annotations
@@ -15,12 +21,26 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, ESTIMATORS
-from suspension.estimation.imu import PRESETS
+from suspension.estimation.imu import IMU_MOUNT_RANGE, PRESETS
 from suspension.settings import SettingsError, check_choice, check_range, to_dict
 from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SPEED_RANGE
-from suspension.sim.scene import PAYLOAD_RANGE, ROVERS, front_axle_x
-from suspension.sim.terrain import APPROACH_RANGE, ROUGHNESS_RANGE, STEP_HEIGHT_RANGE, Terrain
+from suspension.sim.scene import (
+    DEFAULT_SERVO_GAIN_SCALE,
+    PAYLOAD_RANGE,
+    PAYLOAD_X_RANGE,
+    ROVERS,
+    check_servo_gain_scale,
+    front_axle_x,
+)
+from suspension.sim.terrain import (
+    APPROACH_RANGE,
+    EDGE_RADIUS_RANGE,
+    FACE_YAW_RANGE,
+    ROUGHNESS_RANGE,
+    STEP_HEIGHT_RANGE,
+    Terrain,
+)
 from suspension.task.perception import PRESETS as PERCEPTION_PRESETS
 from suspension.task.rules import PAPER_STEPS
 from suspension.task.terrains import get as terrain_entry
@@ -61,6 +81,16 @@ class Scenario:
     """Episode time limit, s; default: the approach at the commanded speed plus the paper's 430 steps."""
     physics: PhysicsSettings = field(default_factory=PhysicsSettings)
     """The rest of the plant (its friction and spring rate are replaced by the fields above)."""
+    payload_x: float = 0.0
+    """Fore-aft position of the payload's centre on the chassis, m (+ forward; no effect without a payload)."""
+    face_yaw_deg: float = 0.0
+    """The step's face rotated about z relative to the path, deg (0: square; positive: left wheels meet it first)."""
+    edge_radius: float = 0.0
+    """Rounding radius of the step's top edge, m (0: the sharp edge; at most the step height)."""
+    servo_gain_scale: tuple[float, float, float, float] = DEFAULT_SERVO_GAIN_SCALE
+    """Per-link multiplier on the link servos' P/I/D gains, paper order (rear left/right, front left/right)."""
+    imu_mount_deg: tuple[float, float] = (0.0, 0.0)
+    """The IMU mount's (pitch, roll) misalignment, deg: readings are rotated by it before the noise."""
 
     def __post_init__(self) -> None:
         terrain_entry(self.terrain)
@@ -78,6 +108,23 @@ class Scenario:
         check_range("seed", self.seed, 0, 2**31 - 1)
         if self.time_limit is not None:
             check_range("time limit", self.time_limit, 0.1, 600.0, unit="s")
+        check_range("payload x", self.payload_x, *PAYLOAD_X_RANGE, unit="m")
+        check_range("face yaw", self.face_yaw_deg, *FACE_YAW_RANGE, unit="deg")
+        check_range("edge radius", self.edge_radius, *EDGE_RADIUS_RANGE, unit="m")
+        if (self.face_yaw_deg != 0.0 or self.edge_radius != 0.0) and not terrain_entry(self.terrain).shapes_face:
+            raise SettingsError(
+                f"face yaw and edge radius shape the step terrain only, not {self.terrain!r} "
+                f"(got face yaw {self.face_yaw_deg!r} deg, edge radius {self.edge_radius!r} m)"
+            )
+        if self.edge_radius > self.step_height:
+            raise SettingsError(
+                f"edge radius={self.edge_radius!r} is out of range: at most the step height {self.step_height:g} m"
+            )
+        check_servo_gain_scale(self.servo_gain_scale)
+        if not isinstance(self.imu_mount_deg, tuple) or len(self.imu_mount_deg) != 2:
+            raise SettingsError(f"imu mount={self.imu_mount_deg!r} must be two angles, (pitch, roll) in deg")
+        check_range("imu mount pitch", self.imu_mount_deg[0], *IMU_MOUNT_RANGE, unit="deg")
+        check_range("imu mount roll", self.imu_mount_deg[1], *IMU_MOUNT_RANGE, unit="deg")
         # Validates friction and spring rate with the plant's own ranges.
         self.plant()
 
@@ -101,9 +148,31 @@ class Scenario:
         course = self.build_terrain().finish_x(front_axle_x()) - front_axle_x()
         return course / self.speed + PAPER_STEPS / self.physics.control_hz
 
+    def world_lines(self) -> list[str]:
+        """The world fields that differ from the paper's world, as one caption line (none when all are default)."""
+        default = WORLD_DEFAULTS
+        parts = []
+        if self.payload_x != default["payload_x"]:
+            parts.append(f"payload at x {self.payload_x:+.3f} m")
+        if self.face_yaw_deg != default["face_yaw_deg"]:
+            parts.append(f"face yaw {self.face_yaw_deg:+.2f} deg")
+        if self.edge_radius != default["edge_radius"]:
+            parts.append(f"edge radius {self.edge_radius * 1000:.1f} mm")
+        if self.servo_gain_scale != default["servo_gain_scale"]:
+            parts.append("servo gain scale " + "/".join(f"{k:.3f}" for k in self.servo_gain_scale))
+        if self.imu_mount_deg != default["imu_mount_deg"]:
+            parts.append(f"imu mount pitch {self.imu_mount_deg[0]:+.2f} roll {self.imu_mount_deg[1]:+.2f} deg")
+        return ["world: " + ", ".join(parts)] if parts else []
+
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly description, with every effective physics setting."""
         out = to_dict(self)
         out["physics"] = to_dict(self.plant())
         out["time_limit"] = self.limit()
         return out
+
+
+WORLD_FIELDS = ("payload_x", "face_yaw_deg", "edge_radius", "servo_gain_scale", "imu_mount_deg")
+"""The scenario's world fields beyond the plant and payload mass (see the module docstring)."""
+WORLD_DEFAULTS: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(Scenario) if f.name in WORLD_FIELDS}
+"""Their defaults: the paper's world."""

@@ -43,6 +43,8 @@ class TerrainEntry:
     """One line for ``--help``."""
     uses_height: bool = True
     """Whether the scenario's ``step_height`` shapes this terrain (``rough`` uses ``roughness``)."""
+    shapes_face: bool = False
+    """Whether the scenario's ``face_yaw_deg`` and ``edge_radius`` shape this terrain's face (others refuse them)."""
 
 
 _REGISTRY: dict[str, TerrainEntry] = {}
@@ -69,9 +71,12 @@ def get(name: str) -> TerrainEntry:
 register(
     TerrainEntry(
         "step",
-        lambda s, seed: StepTerrain(height=s.step_height, approach=s.approach),
+        lambda s, seed: StepTerrain(
+            height=s.step_height, approach=s.approach, yaw_deg=s.face_yaw_deg, edge_radius=s.edge_radius
+        ),
         lambda s: f"step {s.step_height:.3f} m",
         "the paper's step up with a vertical face across the path",
+        shapes_face=True,
     )
 )
 register(
