@@ -383,3 +383,29 @@ def test_floor_only_for_the_fivebar_on_a_step(capsys):
     assert code == 0 and json.loads(out)["floor_deg"] is None
     code, out, _ = run(capsys, "--scenario", "drop")
     assert "scenario: drop 0.200 m, rover fivebar" in out
+
+
+def test_field_protocol_draws_paired_worlds_and_records_them(capsys):
+    argv = ["run", "--protocol", "field", "--controller", "passive,pid", "--episodes", "2", "--no-floor"]
+    assert main([*argv, "--step-height", "0.1", "--format", "json", "--no-progress"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["protocol"]["name"] == "field" and doc["protocol"]["perception"] == "lidar"
+    worlds = {name: [e["world"] for e in ctrl["episodes"]] for name, ctrl in doc["controllers"].items()}
+    assert worlds["passive"] == worlds["pid"]  # the same seed, the same world: the comparison is paired
+    assert worlds["passive"][0] != worlds["passive"][1]  # and another seed, another world
+    assert worlds["passive"][0]["perception"] == "lidar"
+
+
+def test_field_runs_default_to_20_episodes_and_print_their_protocol(capsys, monkeypatch):
+    seen = {}
+
+    def fake(controllers, scenario, episodes, *args, **kwargs):
+        seen["episodes"] = episodes
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("suspension.evaluation.cli._evaluate_all", fake)
+    assert main(["run", "--protocol", "field", "--no-progress"]) == 130
+    assert seen["episodes"] == 20
+    capsys.readouterr()
+    assert main(["run", "--protocol", "nope.yaml"]) == 2
+    assert "nope.yaml" in capsys.readouterr().err

@@ -21,11 +21,12 @@ NUMERIC = {
 COUNTS = {"--episodes": (1, 1000), "--seeds": (1, 1000), "--jobs": (1, 256)}
 VALID_WORDS = {"step", "drop", "rough", "steps", "fivebar", "ideal", "bmi088", "kalman", "table", "json", "csv"}
 VALID_WORDS |= {"markdown", "local", "ray", "truth", "mpu6050", "adis16470", "accel_tilt"}
-CHOICES = ("--scenario", "--rover", "--imu-noise", "--estimator", "--format", "--backend", "--metric")
+VALID_WORDS |= {"paper", "field"}
+CHOICES = ("--protocol", "--scenario", "--rover", "--imu-noise", "--estimator", "--format", "--backend", "--metric")
 
 # (subcommand argv prefix, flags it takes)
 SUBCOMMANDS = {
-    ("run",): [*NUMERIC, "--episodes", "--jobs", "--scenario", "--rover", "--imu-noise", "--estimator", "--format"],
+    ("run",): [*NUMERIC, "--episodes", "--jobs", "--protocol", "--scenario", "--rover", "--imu-noise", "--estimator", "--format"],
     ("sweep", "speed=0.5,0.7"): [*NUMERIC, "--seeds", "--jobs", "--scenario", "--rover", "--backend", "--metric"],
     ("suite",): ["--speed", "--friction", "--payload-kg", "--spring-rate", "--seed", "--seeds", "--jobs", "--backend"],
     ("video", "v.png"): [*NUMERIC, "--scenario", "--rover", "--imu-noise"],

@@ -369,6 +369,10 @@ def _compiled(fn: Any) -> Any:
     return ca.external(name, str(lib))
 
 
+PLAN_HEIGHT_STEP_MM = 5
+"""Grid of step heights, mm, the posture plans are built on (the paper's 320 mm lies on it)."""
+
+
 @functools.cache
 def _build_dir() -> str:
     import atexit
@@ -766,7 +770,8 @@ class MPCController:
             h = obs.obstacle_height
             if obs.distance >= NO_OBSTACLE_DISTANCE or h <= 0.0:
                 return self.u_rest
-            plan = shipped_posture_plan(round(h * 1000.0))
+            # A perceived height jitters by millimetres: plans on a 5 mm grid, each built once (0.4 s).
+            plan = shipped_posture_plan(PLAN_HEIGHT_STEP_MM * round(h * 1000.0 / PLAN_HEIGHT_STEP_MM))
             y = np.clip((self._lam - WHEEL_RADIUS) / h, 0.0, 1.0)
             front_l, rear_l = plan.at(y[:, 0:3].sum(axis=1))
             front_r, rear_r = plan.at(y[:, 3:6].sum(axis=1))

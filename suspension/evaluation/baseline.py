@@ -40,6 +40,18 @@ TOLERANCE_SE = 2.0
 """A row's tolerance in standard errors of its mean over the seeds (about a 95% interval)."""
 
 
+FIELD_HEIGHTS = (0.32,)
+"""Step height of a world-drawing protocol's table (its 20 worlds per row are the spread)."""
+FIELD_EPISODES = 20
+
+
+def protocol_plan(protocol: Any) -> tuple[list[float], int]:
+    """(heights, episodes per row) of a protocol's table: the paper's three heights x 3, or 0.32 m x 20 worlds."""
+    if protocol.randomised:
+        return list(FIELD_HEIGHTS), FIELD_EPISODES
+    return list(DEFAULT_HEIGHTS), DEFAULT_EPISODES
+
+
 def default_path(protocol: str = "paper") -> Path:
     """The baseline file shipped with the package for ``protocol`` (``peak_pitch.json`` for the paper's)."""
     name = "peak_pitch.json" if protocol == "paper" else f"peak_pitch_{protocol}.json"

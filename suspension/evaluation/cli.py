@@ -52,6 +52,9 @@ from suspension.sim.rover import SimulationError
 from suspension.sim.scene import ROVERS
 from suspension.task import terrains
 from suspension.task.perception import PRESETS as PERCEPTION_PRESETS
+from suspension.task.protocol import Protocol
+from suspension.task.protocol import available as protocol_names
+from suspension.task.protocol import load as load_protocol
 from suspension.task.rules import PITCH_LIMIT_DEG
 from suspension.task.scenario import Scenario
 
@@ -132,9 +135,9 @@ def _scenario_flags(p: argparse.ArgumentParser, *, terrain: bool = True, seed_he
     g.add_argument("--estimator", default=Scenario.estimator, choices=list(ESTIMATORS), help="attitude estimator")
     g.add_argument(
         "--perception",
-        default=Scenario.perception,
+        default=None,
         choices=PERCEPTION_PRESETS,
-        help="terrain perception (ideal: the map's exact distance and height)",
+        help="terrain perception (default: the protocol's; paper: ideal, the map's exact distance and height)",
     )
     g.add_argument(
         "--spring-rate",
@@ -152,6 +155,15 @@ def _parallel_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--jobs", type=_int, default=1, help="parallel worker processes")
     g.add_argument("--backend", default="local", choices=BACKENDS, help="where the episodes run")
     g.add_argument("--ray-address", help="an existing Ray cluster's address (default: start a local instance)")
+
+
+def _protocol_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--protocol",
+        default="paper",
+        metavar="NAME|YAML",
+        help=f"how each seed draws its world: {', '.join(protocol_names())}, or a protocol YAML file",
+    )
 
 
 def _progress_flag(p: argparse.ArgumentParser) -> None:
@@ -192,7 +204,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _controller_flags(run)
     _scenario_flags(run)
-    run.add_argument("--episodes", type=_int, default=3, help="episodes per controller")
+    _protocol_flag(run)
+    run.add_argument(
+        "--episodes", type=_int, default=None, help="episodes per controller (default: 3 on paper, 20 on field)"
+    )
     run.add_argument("--jobs", type=_int, default=1, help="parallel worker processes (the same numbers as serial)")
     run.add_argument("--format", default="table", choices=FORMATS, help="output format")
     run.add_argument("--wide", action="store_true", help="every metric in the table (default: the 120-column set)")
@@ -258,7 +273,14 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
         epilog=_examples("suspension-eval baseline check", "suspension-eval baseline check --controller pid"),
     )
-    check.add_argument("--file", type=_path, default=bl.default_path(), metavar="FILE", help="the baseline file")
+    check.add_argument("--protocol", default="paper", choices=protocol_names(), help="whose table")
+    check.add_argument(
+        "--file",
+        type=_path,
+        default=None,
+        metavar="FILE",
+        help="the table (default: the protocol's own)",
+    )
     check.add_argument("--controller", default="all", help="a comma list of controllers to check, or all")
     _progress_flag(check)
     update = bsub.add_parser(
@@ -268,7 +290,14 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
         epilog=_examples("suspension-eval baseline update", "suspension-eval baseline update --file my_table.json"),
     )
-    update.add_argument("--file", type=_path, default=bl.default_path(), metavar="FILE", help="the baseline file")
+    update.add_argument("--protocol", default="paper", choices=protocol_names(), help="whose table")
+    update.add_argument(
+        "--file",
+        type=_path,
+        default=None,
+        metavar="FILE",
+        help="the table (default: the protocol's own)",
+    )
     _progress_flag(update)
     base.set_defaults(func=_baseline)
 
@@ -339,7 +368,7 @@ def _scenario(args: argparse.Namespace, **fixed: Any) -> Scenario:
         "payload_kg": args.payload_kg,
         "imu_noise": args.imu_noise,
         "estimator": args.estimator,
-        "perception": args.perception,
+        "perception": args.perception or Scenario.perception,
         "spring_rate": args.spring_rate,
         "seed": args.seed,
     }
@@ -456,20 +485,33 @@ def _evaluate_all(
     backend: str = "local",
     ray_address: str | None = None,
     keep: bool = True,
+    world: Callable[[Scenario, int], Scenario] | None = None,
 ) -> list[ControllerResult]:
-    """Every controller's episodes: serially in this process, or as parallel jobs (the same numbers)."""
+    """Every controller's episodes: serially in this process, or as parallel jobs (the same numbers).
+
+    ``world`` draws each episode's world from its seed (a protocol's); the same seed gives every
+    controller the same world, so comparisons are paired.
+    """
     bar = Progress(len(controllers) * episodes, progress)
     try:
         if jobs == 1 and backend == "local":
             return [
-                evaluate(name, scenario, episodes=episodes, on_episode=bar, controller_kwargs=kwargs.get(name))
+                evaluate(
+                    name, scenario, episodes=episodes, on_episode=bar, controller_kwargs=kwargs.get(name), world=world
+                )
                 for name in controllers
             ]
         from suspension.evaluation.harness import seeds
         from suspension.evaluation.parallel import Job, run_jobs
 
         plan = [
-            Job(name, scenario, seed, tuple(sorted(kwargs.get(name, {}).items())), keep_episode=keep)
+            Job(
+                name,
+                scenario if world is None else world(scenario, seed),
+                seed,
+                tuple(sorted(kwargs.get(name, {}).items())),
+                keep_episode=keep,
+            )
             for name in controllers
             for seed in seeds(scenario, episodes)
         ]
@@ -485,7 +527,27 @@ def _evaluate_all(
 
 
 # ----------------------------------------------------------------------------- subcommands
+def _world(args: argparse.Namespace) -> tuple[Protocol, Callable[[Scenario, int], Scenario]]:
+    """The protocol of ``--protocol`` and the world function episodes run in (``--perception`` overrides)."""
+    protocol = load_protocol(args.protocol)
+    if args.perception is None:
+        return protocol, protocol.world
+    perception = args.perception
+
+    def world(base: Scenario, seed: int) -> Scenario:
+        return dataclasses.replace(protocol.world(base, seed), perception=perception)
+
+    return protocol, world
+
+
+FIELD_EPISODES = 20
+"""Episodes per controller by default on a protocol that draws worlds (the paper's: 3)."""
+
+
 def _run(args: argparse.Namespace) -> int:
+    protocol, world = _world(args)
+    if args.episodes is None:
+        args.episodes = FIELD_EPISODES if protocol.randomised else 3
     _check_counts(args)
     scenario = _scenario(args)
     controllers = _for_rover(_controllers(args.controller), scenario.rover, explicit=args.controller != "all")
@@ -499,11 +561,12 @@ def _run(args: argparse.Namespace) -> int:
         not args.no_progress,
         jobs=args.jobs,
         keep=args.out is not None or args.video is not None,
+        world=world,
     )
     floor = None if args.no_floor else compute_floor(scenario)
     render = {"table": format_table, "json": format_json, "csv": format_csv, "markdown": format_markdown}[args.format]
-    text = render(results, scenario, floor, wide=args.wide)
-    files = output_files(results, scenario, floor) if args.out is not None else {}
+    text = render(results, scenario, floor, wide=args.wide, protocol=protocol)
+    files = output_files(results, scenario, floor, protocol) if args.out is not None else {}
     video = _render(args.video, results, scenario, not args.no_progress, floor) if args.video is not None else None
     # Everything is rendered before the first byte is written, so a failure leaves nothing half done.
     if args.out is not None:
@@ -515,12 +578,12 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def output_files(
-    results: Sequence[ControllerResult], scenario: Scenario, floor: float | None
+    results: Sequence[ControllerResult], scenario: Scenario, floor: float | None, protocol: Protocol | None = None
 ) -> dict[str, str | bytes]:
     """``--out``'s files: results.json, one trace CSV per episode, and the plots."""
     from suspension.evaluation import plots
 
-    files: dict[str, str | bytes] = {"results.json": format_json(results, scenario, floor) + "\n"}
+    files: dict[str, str | bytes] = {"results.json": format_json(results, scenario, floor, protocol=protocol) + "\n"}
     for r in results:
         stem = r.controller.replace("/", "_").replace(":", "").replace(" ", "_")
         for e in r.episodes:
@@ -642,7 +705,8 @@ def _suite(args: argparse.Namespace) -> int:
 
 
 def _baseline(args: argparse.Namespace) -> int:
-    path = Path(args.file)
+    protocol = load_protocol(args.protocol)
+    path = Path(args.file) if args.file is not None else bl.default_path(args.protocol)
     if args.action == "check":
         if not path.is_file():
             raise CliError(f"--file {path}: no such file (make one: suspension-eval baseline update --file {path})")
@@ -651,20 +715,25 @@ def _baseline(args: argparse.Namespace) -> int:
             base = bl.base_scenario(doc)
         except (ValueError, KeyError) as exc:
             raise CliError(f"--file {path}: {exc}") from None
+        if doc.get("protocol", "paper") != protocol.name:
+            raise CliError(
+                f"--file {path} is the {doc.get('protocol', 'paper')} protocol's table, not {protocol.name}'s"
+            )
         heights, episodes, tol = doc["heights"], int(doc["episodes"]), float(doc["tolerance_deg"])
         controllers = _controllers(args.controller)
     else:
         check_writable(path, directory=False)
         base = dataclasses.replace(Scenario(), seed=0)
-        heights, episodes, tol = list(bl.DEFAULT_HEIGHTS), bl.DEFAULT_EPISODES, bl.DEFAULT_TOLERANCE_DEG
+        heights, episodes = bl.protocol_plan(protocol)
+        tol = bl.DEFAULT_TOLERANCE_DEG
         controllers = available()
     bar = Progress(len(controllers) * len(heights) * episodes, not args.no_progress)
     try:
-        rows = bl.run(controllers, base, heights, episodes, on_episode=bar)
+        rows = bl.run(controllers, base, heights, episodes, on_episode=bar, world=protocol.world)
     finally:
         bar.close()
     if args.action == "update":
-        bl.write(path, rows, base, heights, episodes, tol)
+        bl.write(path, rows, base, heights, episodes, tol, protocol.name)
         print(bl.markdown(bl.compare(rows, rows, tol), tol))
         print(f"\nwrote {path}")
         return 0

@@ -24,6 +24,7 @@ from typing import Any
 from suspension.evaluation.harness import ControllerResult
 from suspension.evaluation.metrics import BOOL_METRICS, METRICS, TRACE_COLUMNS, TRACE_UNITS, csv_header
 from suspension.evaluation.sweep import failure_counts
+from suspension.task.protocol import Protocol
 from suspension.task.scenario import Scenario
 
 SCHEMA_VERSION = 2
@@ -145,14 +146,21 @@ def statistics(results: Sequence[ControllerResult], metric: str = "peak_pitch_de
     return {"confidence": stats.CONFIDENCE, "metric": metric, "controllers": per, "paired": pairs}
 
 
-def statistics_lines(results: Sequence[ControllerResult], *, markdown: bool = False) -> list[str]:
+def statistics_lines(
+    results: Sequence[ControllerResult], *, markdown: bool = False, protocol: Protocol | None = None
+) -> list[str]:
     """The statistics as text: success and mean with 95% intervals, then the paired differences."""
     if not results or max(len(r.episodes) for r in results) < 2:
         return []
     doc = statistics(results)
     bar = "- " if markdown else ""
+    spread = (
+        "the seeds draw worlds (the protocol below)"
+        if protocol is not None and protocol.randomised
+        else "the seeds change only the IMU noise, so this is sensor-noise spread, not the world's"
+    )
     lines = [
-        f"{bar}95% intervals: crossed (Wilson), peak pitch mean over crossing episodes (bootstrap, BCa):",
+        f"{bar}95% intervals ({spread}): crossed (Wilson), peak pitch mean over crossing episodes (bootstrap, BCa):",
     ]
     for name, s in doc["controllers"].items():
         rate, pk = s["success"], s["peak_pitch_deg"]
@@ -170,16 +178,28 @@ def statistics_lines(results: Sequence[ControllerResult], *, markdown: bool = Fa
     return lines
 
 
+def floor_note(floor_deg: float | None, protocol: Protocol | None) -> list[str]:
+    """What the floor column means when the worlds are drawn (a reference, not each world's bound)."""
+    if floor_deg is None or protocol is None or not protocol.randomised:
+        return []
+    return [
+        "floor deg: of the base scenario's square, sharp step (the reference of this run; each world's face is "
+        "yawed or rounded, which the floor does not model)"
+    ]
+
+
 def figures_note() -> str:
     """What the figures are taken over (printed under every table)."""
     return "figures over the episodes that crossed; crossed and failures count every episode"
 
 
-def settings_lines(scenario: Scenario, episodes: int) -> list[str]:
-    """The scenario and plant settings, as short lines for a table's caption."""
+def settings_lines(scenario: Scenario, episodes: int, protocol: Protocol | None = None) -> list[str]:
+    """The scenario and plant settings, as short lines for a table's caption (and the protocol's draws)."""
     p = scenario.plant()
+    drawn = protocol is not None and bool(protocol.randomised)
+    head = "base scenario (the protocol below draws each seed's world from it)" if drawn else "scenario"
     return [
-        f"scenario: {scenario.caption()}, rover {scenario.rover}, approach {scenario.approach:.2f} m, "
+        f"{head}: {scenario.caption()}, rover {scenario.rover}, approach {scenario.approach:.2f} m, "
         f"speed {scenario.speed:.2f} m/s, payload {scenario.payload_kg:.1f} kg, imu {scenario.imu_noise} "
         f"({scenario.estimator}), terrain perception {scenario.perception}, "
         f"seeds {scenario.seed}..{scenario.seed + episodes - 1}, time limit {scenario.limit():.1f} s",
@@ -190,11 +210,17 @@ def settings_lines(scenario: Scenario, episodes: int) -> list[str]:
         f"passive spring {p.spring_rate:g} N m/rad damping {p.spring_damping:g} N m s/rad; wheels kv {p.wheel_kv:g} "
         f"limit {p.wheel_torque_limit:g} N m; control {p.control_hz:g} Hz, IMU {p.imu_hz:g} Hz",
         *scenario.world_lines(),
+        *(protocol.lines() if drawn and protocol is not None else []),
     ]
 
 
 def format_table(
-    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+    results: Sequence[ControllerResult],
+    scenario: Scenario,
+    floor_deg: float | None,
+    *,
+    wide: bool = False,
+    protocol: Protocol | None = None,
 ) -> str:
     """Aligned plain-text comparison table with its failures and settings."""
     header, rows = table_rows(results, floor_deg, wide=wide)
@@ -203,21 +229,27 @@ def format_table(
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     n = len(results[0].episodes) if results else 0
-    notes = [figures_note(), *failure_lines(results)]
-    return "\n".join([*lines, "", *notes, *statistics_lines(results), *settings_lines(scenario, n)])
+    notes = [figures_note(), *floor_note(floor_deg, protocol), *failure_lines(results)]
+    body = [*notes, *statistics_lines(results, protocol=protocol), *settings_lines(scenario, n, protocol)]
+    return "\n".join([*lines, "", *body])
 
 
 def format_markdown(
-    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+    results: Sequence[ControllerResult],
+    scenario: Scenario,
+    floor_deg: float | None,
+    *,
+    wide: bool = False,
+    protocol: Protocol | None = None,
 ) -> str:
     """Markdown comparison table with its failures and settings."""
     header, rows = table_rows(results, floor_deg, wide=wide)
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     n = len(results[0].episodes) if results else 0
-    notes = [figures_note(), *failure_lines(results)]
-    stats_md = statistics_lines(results, markdown=True)
-    captions = [f"- {s}" for s in settings_lines(scenario, n)]
+    notes = [figures_note(), *floor_note(floor_deg, protocol), *failure_lines(results)]
+    stats_md = statistics_lines(results, markdown=True, protocol=protocol)
+    captions = [f"- {s}" for s in settings_lines(scenario, n, protocol)]
     return "\n".join([*lines, "", *(f"- {s}" for s in notes), *stats_md, *captions])
 
 
@@ -232,11 +264,25 @@ def _clean(x: Any) -> Any:
 
 
 def to_json_document(
-    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None
+    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, protocol: Protocol | None = None
 ) -> dict[str, Any]:
-    """The JSON document (schema documented in README; NaN becomes null)."""
+    """The JSON document (schema documented in README; NaN becomes null).
+
+    With a protocol that draws worlds, every episode carries its world's drawn values (``world``),
+    recomputed from the protocol and the seed, so each number can be rerun on its own world.
+    """
+    drawn = protocol.randomised if protocol is not None else ()
+
+    def episode(e: Any) -> dict[str, Any]:
+        out: dict[str, Any] = {"seed": e.seed, "metrics": e.metrics}
+        if protocol is not None and drawn:
+            w = protocol.world(scenario, e.seed)
+            out["world"] = {k: getattr(w, k) for k in (*drawn, "perception")}
+        return out
+
     doc = {
         "schema_version": SCHEMA_VERSION,
+        "protocol": protocol.as_dict() if protocol is not None else None,
         "scenario": scenario.as_dict(),
         "floor_deg": floor_deg,
         "metrics": METRICS,
@@ -246,7 +292,7 @@ def to_json_document(
             r.controller: {
                 "outcomes": r.outcomes,
                 "summary": r.summary,
-                "episodes": [{"seed": e.seed, "metrics": e.metrics} for e in r.episodes],
+                "episodes": [episode(e) for e in r.episodes],
             }
             for r in results
         },
@@ -255,18 +301,28 @@ def to_json_document(
 
 
 def format_json(
-    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+    results: Sequence[ControllerResult],
+    scenario: Scenario,
+    floor_deg: float | None,
+    *,
+    wide: bool = False,
+    protocol: Protocol | None = None,
 ) -> str:
     """:func:`to_json_document` as text (``wide`` is accepted for a common signature; JSON has every metric)."""
     del wide
-    return json.dumps(to_json_document(results, scenario, floor_deg), indent=2, allow_nan=False)
+    return json.dumps(to_json_document(results, scenario, floor_deg, protocol), indent=2, allow_nan=False)
 
 
 def format_csv(
-    results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, *, wide: bool = False
+    results: Sequence[ControllerResult],
+    scenario: Scenario,
+    floor_deg: float | None,
+    *,
+    wide: bool = False,
+    protocol: Protocol | None = None,
 ) -> str:
     """One row per episode: controller, seed, floor and every metric."""
-    del scenario, wide
+    del scenario, wide, protocol
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(["controller", "seed", "floor_deg", *METRICS])
