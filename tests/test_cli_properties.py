@@ -26,7 +26,17 @@ CHOICES = ("--protocol", "--scenario", "--rover", "--imu-noise", "--estimator", 
 
 # (subcommand argv prefix, flags it takes)
 SUBCOMMANDS = {
-    ("run",): [*NUMERIC, "--episodes", "--jobs", "--protocol", "--scenario", "--rover", "--imu-noise", "--estimator", "--format"],
+    ("run",): [
+        *NUMERIC,
+        "--episodes",
+        "--jobs",
+        "--protocol",
+        "--scenario",
+        "--rover",
+        "--imu-noise",
+        "--estimator",
+        "--format",
+    ],
     ("sweep", "speed=0.5,0.7"): [*NUMERIC, "--seeds", "--jobs", "--scenario", "--rover", "--backend", "--metric"],
     ("suite",): ["--speed", "--friction", "--payload-kg", "--spring-rate", "--seed", "--seeds", "--jobs", "--backend"],
     ("video", "v.png"): [*NUMERIC, "--scenario", "--rover", "--imu-noise"],
