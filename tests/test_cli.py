@@ -112,7 +112,7 @@ def test_out_writes_json_traces_with_units_and_plots(capsys, tmp_path):
         (["--imu-noise", "perfect"], "invalid choice: 'perfect'"),
         (["--speed", "fast"], "'fast' is not a number"),
         (["--speed", "nan"], "--speed nan is out of range"),
-        (["--jobs", "2"], "unrecognized arguments: --jobs"),  # a flag of another subcommand
+        (["--seeds", "2"], "unrecognized arguments: --seeds"),  # a flag of another subcommand
         (["--video", "x.avi"], "must end in .mp4, .gif, .png"),
         (["--out", ""], "an empty path"),
     ],
