@@ -30,7 +30,8 @@ def test_json_schema_is_stable(capsys):
     code, out, _ = run(capsys, "--format", "json")
     assert code == 0
     doc = json.loads(out)
-    keys = {"schema_version", "scenario", "floor_deg", "metrics", "summary_over", "statistics", "controllers"}
+    keys = {"schema_version", "protocol", "scenario", "floor_deg", "metrics", "summary_over", "statistics"}
+    keys |= {"controllers"}
     assert set(doc) == keys
     assert doc["statistics"]["controllers"]["passive"]["success"]["n"] == 1
     assert doc["schema_version"] == 2

@@ -13,7 +13,7 @@ from suspension.task.loop import build_loop
 from suspension.task.scenario import Scenario
 
 # Passive stalls at the face on slippery ground; pid climbs it. A short run-up keeps the episodes fast.
-SCEN = Scenario(friction=0.5, approach=0.6)
+SCEN = Scenario(friction=0.6, approach=0.6)
 
 
 @pytest.fixture(scope="module")

@@ -305,7 +305,10 @@ def test_cli_refuses_a_bad_config_file(case: str, tmp_path: Path, capsys: pytest
 
 
 @pytest.mark.parametrize("case", ["procfs", "under a file", "a file", "empty", "blank"])
-def test_cli_refuses_an_unwritable_out(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_refuses_an_unwritable_out(
+    case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # "runs" below is the default output's root, relative to here
     afile = tmp_path / "afile"
     afile.write_text("")
     outs = {"procfs": "/proc/x", "under a file": str(afile / "x"), "a file": str(afile), "empty": "", "blank": "  "}
@@ -313,7 +316,7 @@ def test_cli_refuses_an_unwritable_out(case: str, tmp_path: Path, capsys: pytest
     before = _snapshot(tmp_path)
     code, err = _run_cli(["--out", out, "--timesteps", "100"], capsys)
     assert code == 2 and "--out" in err and (out.strip() == "" or out in err) and "Traceback" not in err, err
-    assert _snapshot(tmp_path) == before and not Path("/proc/x").exists() and not Path("runs").exists()
+    assert _snapshot(tmp_path) == before and not Path("/proc/x").exists() and not (tmp_path / "runs").exists()
 
 
 @pytest.mark.parametrize(
