@@ -46,6 +46,16 @@ sparse, is set up once, and each step only its values (``Px``, ``Ax``) and
 vectors are updated and the shifted solution warm-starts it, under
 ``max_iter``/``time_limit`` caps. Any solver that qpsolvers offers can be
 selected by name instead.
+
+Faults (:mod:`suspension.controllers.monitor`). The MPC watches its links'
+tracking and the IMU's health. A link that does not follow its command is
+held at the angle measured when it was flagged, and pinned there in the QP
+(its box bounds collapse to that angle at every stage, so the plan moves the
+other three links knowing it will not move). While the IMU is stale or
+implausible, the attitude feedback is dropped (``b = 0``: the plan runs on the
+kinematic model alone) and the last trusted pitch and roll stand in for the
+estimate in the preview. A solver failure falls back on the shifted previous
+plan; a non-finite command is never returned.
 """
 
 from __future__ import annotations
@@ -61,6 +71,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from suspension.controllers.monitor import FaultMonitor
 from suspension.settings import check_choice, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT, FiveBar, shipped_fivebar, shipped_track_half
 from suspension.sim.scene import WHEEL_RADIUS
@@ -486,6 +497,7 @@ class MPCController:
 
             self._schedule = PIDController()
         self.solve_times: list[float] = []
+        self.monitor = FaultMonitor()
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -500,6 +512,8 @@ class MPCController:
         self.last_stages: Stages | None = None
         self.last_solution: Array | None = None
         self._xi_shift = np.zeros(6)
+        self.monitor.reset()
+        self._trusted: tuple[float, float] | None = None
 
     @property
     def _dt(self) -> float:
@@ -524,6 +538,8 @@ class MPCController:
         # plan removes; so it fades along the horizon instead of being assumed constant.
         k = np.arange(1, N + 1)
         fade = np.exp(-k * self._dt / s.bias_decay) if s.bias_decay > 0.0 else np.zeros(N)
+        if not self.monitor.imu_trusted:
+            fade = np.zeros(N)  # no attitude feedback from an untrusted IMU
         b_pitch = (obs.pitch - pose0[1]) * fade
         b_roll = (obs.roll - pose0[2]) * fade
         r = lam - z + np.einsum("kci,ki->kc", G, u_lin)
@@ -618,16 +634,28 @@ class MPCController:
         qp = self.qp
         s = self.settings
         N = s.horizon
+        mon = self.monitor
+        mon.observe(obs)
+        obs = mon.clean(obs)
+        if mon.imu_trusted:
+            self._trusted = (obs.pitch, obs.roll)
+        else:
+            pitch, roll = self._trusted if self._trusted is not None else (0.0, 0.0)
+            obs = dataclasses.replace(obs, pitch=pitch, roll=roll, pitch_rate=0.0, roll_rate=0.0)
         if not self._started:
             self._last = np.asarray(obs.link_angles, float).copy()
             self._started = True
         u0 = self._last
+        for i, angle in mon.held.items():
+            u0[i] = angle
         if self._plan is None:
             u_lin = np.repeat(u0[None], N, axis=0)
             warm = None
         else:
             u_lin = np.vstack([self._plan[1:], self._plan[-1:]])
             warm = u_lin.reshape(-1)
+        for i, angle in mon.held.items():
+            u_lin[:, i] = angle
         self._xi_shift = self._progress(obs)
         st = self.stages(obs, u_lin)
         P_term = None
@@ -641,16 +669,21 @@ class MPCController:
             )
             P_term = lqr_terminal(Q, s.r_rate)
         vals = qp.build(st, u0, self.reference(obs), P_term)
+        if mon.held:
+            lo, hi = vals[3], vals[4]
+            for i, angle in mon.held.items():
+                lo[i : 4 * N : 4] = angle  # the box rows of link i at every stage
+                hi[i : 4 * N : 4] = angle
         sol, dt = qp.solve(vals, warm)
         self.solve_times.append(dt)
         self.last_stages = st
-        if sol is None:
+        if sol is None or not np.all(np.isfinite(sol)):
             self.fallbacks += 1
             plan = u_lin
         else:
             plan = sol.reshape(N, 4)
         self.last_solution = plan.copy()
-        cmd = self._project(plan[0], u0)
+        cmd = mon.command(self._project(plan[0], u0), obs)
         plan = plan.copy()
         plan[0] = cmd
         self._plan = plan

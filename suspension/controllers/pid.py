@@ -29,6 +29,14 @@ the five-bar's reachable set. Anti-windup: an integrator only integrates while
 the command it feeds is unsaturated (or the error drives it back), and it is
 clamped to ``integral_limit``.
 
+Faults (:mod:`suspension.controllers.monitor`). The PID watches its links'
+tracking and the IMU's health. A link that does not follow its command is
+held at the angle measured when it was flagged (the other three keep the law
+above, which does not read the encoders). While the IMU is stale or
+implausible, the feedback is frozen: ``v_p`` and ``v_r`` keep their last
+trusted values and the integrators and rate filters stop; the feedforward
+schedule goes on. A non-finite command is never returned.
+
 The gains and schedule come from ``configs/pid.yaml``, produced by
 ``python -m suspension.training.tuning`` (see that module).
 """
@@ -42,6 +50,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from suspension.controllers.monitor import FaultMonitor
 from suspension.settings import SettingsError, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT, shipped_fivebar
 from suspension.task.observation import Observation
@@ -149,6 +158,7 @@ class PIDController:
         self._ff_r = np.radians(np.asarray(s.ff_rear_deg, float))
         self._g_d = np.asarray(s.gain_distance, float)
         self._g_k = np.asarray(s.gain_knots, float)
+        self.monitor = FaultMonitor()
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -159,6 +169,9 @@ class PIDController:
         self._last: Array | None = None
         self._sat_p = 0.0
         self._sat_r = 0.0
+        self._vp = 0.0
+        self._vr = 0.0
+        self.monitor.reset()
 
     def feedforward(self, distance: float, height: float) -> tuple[float, float]:
         """Scheduled (front, rear) link angles for a face ``distance`` m ahead, ``height`` m tall."""
@@ -203,9 +216,15 @@ class PIDController:
     def act(self, obs: Observation) -> Array:
         """Link targets (rad, paper order) for one observation (integrators and limits use ``obs.dt``)."""
         s, dt = self.settings, obs.dt
-        g = self.gain(obs.distance, obs.obstacle_height)
-        vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, (s.kp, s.ki, s.kd), self._sat_p, dt)
-        vr = self._pid(self._roll, obs.roll, obs.roll_rate, (s.roll_kp, s.roll_ki, s.roll_kd), self._sat_r, dt)
+        self.monitor.observe(obs)
+        obs = self.monitor.clean(obs)
+        if self.monitor.imu_trusted:
+            g = self.gain(obs.distance, obs.obstacle_height)
+            vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, (s.kp, s.ki, s.kd), self._sat_p, dt)
+            vr = self._pid(self._roll, obs.roll, obs.roll_rate, (s.roll_kp, s.roll_ki, s.roll_kd), self._sat_r, dt)
+            self._vp, self._vr = vp, vr
+        else:
+            vp, vr = self._vp, self._vr  # frozen feedback on a stale or implausible IMU
         ff_f, ff_r = self.feedforward(obs.distance, obs.obstacle_height)
         raw = np.empty(4)
         for sign, (rear, front) in ((1.0, (0, 2)), (-1.0, (1, 3))):
@@ -223,6 +242,7 @@ class PIDController:
         self._sat_r = float(np.sign(s.roll_mix_front * (cut[2] - cut[3]) + s.roll_mix_rear * (cut[0] - cut[1])))
         # Anti-windup wants the sign of the error that would deepen saturation: v = -k e, so flip.
         self._sat_p, self._sat_r = -self._sat_p, -self._sat_r
+        cmd = self.monitor.command(cmd, obs)
         self._last = cmd.copy()
         return cmd
 

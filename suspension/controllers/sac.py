@@ -16,10 +16,19 @@ A policy that is not the shipped one is labelled in results by its algorithm
 and file (``ppo: runs/ppo/best_model.zip``), so a PPO model never reads as "sac".
 A file that is not an SB3 model, or whose observation or action size does not
 fit the task, is refused with :class:`PolicyLoadError` naming the file.
+
+Faults (:mod:`suspension.controllers.monitor`). The adapter watches the links'
+tracking and the IMU's health for the policy, which cannot. A link that does
+not follow its command is held at the angle measured when it was flagged, and
+the policy is shown that angle for its encoder (so a biased reading does not
+reach it). While the IMU is stale or implausible, the policy is shown the last
+trusted pitch and roll. A non-finite action is never passed on: the last
+finite command is held.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import zipfile
 from importlib import resources
@@ -28,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from suspension.controllers.monitor import FaultMonitor
 from suspension.task.observation import (
     NO_OBSTACLE_DISTANCE,
     Observation,
@@ -164,15 +174,31 @@ class SacController:
         self.act_distance = float(
             act_distance if act_distance is not None else settings.get("act_distance", ACT_DISTANCE)
         )
+        self.monitor = FaultMonitor()
+        self._trusted: tuple[float, float] = (0.0, 0.0)
 
     def reset(self, *, seed: int | None = None) -> None:
-        """Deterministic policy: nothing to reset."""
+        """Deterministic policy: only the fault monitor is reset."""
         del seed
+        self.monitor.reset()
+        self._trusted = (0.0, 0.0)
 
     def act(self, obs: Observation) -> Array | None:
         """Rest pose far from the face, else the policy's deterministic action times 37 deg."""
+        mon = self.monitor
+        mon.observe(obs)
+        obs = mon.clean(obs)
         if obs.distance > self.act_distance or obs.distance >= NO_OBSTACLE_DISTANCE:
-            return np.zeros(4)
+            return mon.command(np.zeros(4), obs)
+        if mon.imu_trusted:
+            self._trusted = (obs.pitch, obs.roll)
+        if mon.held or not mon.imu_trusted:
+            links = np.array(obs.link_angles, dtype=float)
+            for i, angle in mon.held.items():
+                links[i] = angle
+            pitch, roll = (obs.pitch, obs.roll) if mon.imu_trusted else self._trusted
+            obs = dataclasses.replace(obs, pitch=pitch, roll=roll, link_angles=links)
         x = self._to_input(obs, self.observation)
         action, _ = self.model.predict(x, deterministic=True)
-        return self._to_targets(np.asarray(action))
+        a = np.asarray(action, dtype=float)
+        return mon.command(self._to_targets(a) if np.all(np.isfinite(a)) else None, obs)

@@ -51,6 +51,8 @@ from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SimulationError
 from suspension.sim.scene import ROVERS
 from suspension.task import terrains
+from suspension.task.faults import SYNTAX as FAULT_SYNTAX
+from suspension.task.faults import parse_faults
 from suspension.task.rules import PITCH_LIMIT_DEG
 from suspension.task.scenario import Scenario
 
@@ -137,6 +139,13 @@ def _scenario_flags(p: argparse.ArgumentParser, *, terrain: bool = True, seed_he
         help="passive torsion spring rate, N m/rad",
     )
     g.add_argument("--seed", type=_int, default=0, help=seed_help or "seed of the first episode (episode i: seed + i)")
+    g.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help=f"inject a fault (repeatable; several per episode allowed): {FAULT_SYNTAX}",
+    )
 
 
 def _parallel_flags(p: argparse.ArgumentParser) -> None:
@@ -215,7 +224,16 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_flags(sweep, seed_help="seed of each cell's first episode")
     _parallel_flags(sweep)
     sweep.add_argument("--metric", default="peak_pitch_deg", choices=NUMERIC_METRICS, help="the metric tabulated")
-    sweep.add_argument("--out", type=_path, metavar="DIR", help="write sweep.md and sweep.png here")
+    sweep.add_argument(
+        "--out",
+        type=_path,
+        metavar="DIR",
+        help="write sweep.md and sweep.png here, and each finished episode to DIR/episodes/ as it completes "
+        "(kept if the sweep is killed or interrupted)",
+    )
+    sweep.add_argument(
+        "--resume", action="store_true", help="with --out: skip the episodes already finished in DIR/episodes/"
+    )
     _progress_flag(sweep)
     sweep.set_defaults(func=_sweep)
 
@@ -230,7 +248,18 @@ def build_parser() -> argparse.ArgumentParser:
     _controller_flags(suite, policy=False)
     _scenario_flags(suite, terrain=False, seed_help="seed of each cell's first episode")
     _parallel_flags(suite)
-    suite.add_argument("--out", type=_path, metavar="DIR", help="write suite.md here")
+    suite.add_argument("--out", type=_path, metavar="DIR", help="write suite.md here (with --faults: faults.md, faults.png)")
+    suite.add_argument(
+        "--faults",
+        action="store_true",
+        help="instead: every controller against every named fault (suspension.evaluation.faults_suite.FAULTS); "
+        "exit 1 if an episode raised or a command was not finite",
+    )
+    suite.add_argument(
+        "--protocol",
+        default="paper",
+        help="with --faults: a comma list of protocols (registered in suspension.evaluation.faults_suite.PROTOCOLS)",
+    )
     _progress_flag(suite)
     suite.set_defaults(func=_suite)
 
@@ -337,6 +366,11 @@ def _scenario(args: argparse.Namespace, **fixed: Any) -> Scenario:
         if hasattr(args, key):
             fields[key] = getattr(args, key)
     fields.update(fixed)
+    if getattr(args, "fault", None):
+        try:
+            fields["faults"] = parse_faults(args.fault)
+        except SettingsError as exc:
+            raise CliError(f"--fault: {exc}") from None
     try:
         return Scenario(**fields)
     except SettingsError as exc:
@@ -526,6 +560,8 @@ def _sweep(args: argparse.Namespace) -> int:
     kwargs = _policy_kwargs(args, controllers)
     spec = sw.Sweep.parse(args.spec)
     spec.scenarios(scenario)  # validate every value before running anything
+    if args.resume and args.out is None:
+        raise CliError("--resume needs --out DIR (the directory of the sweep to resume)")
     _outputs(directory=args.out)
     bar = Progress(len(spec.values) * len(controllers) * args.seeds, not args.no_progress)
     try:
@@ -540,6 +576,8 @@ def _sweep(args: argparse.Namespace) -> int:
             ray_address=args.ray_address,
             controller_kwargs=kwargs,
             on_result=bar.result,
+            out_dir=args.out,
+            resume=args.resume,
         )
     finally:
         bar.close()
@@ -570,6 +608,8 @@ def _sweep(args: argparse.Namespace) -> int:
 def _suite(args: argparse.Namespace) -> int:
     from suspension.evaluation import suite as st
 
+    if args.faults:
+        return _faults_suite(args)
     _check_counts(args)
     scenario = _scenario(args)
     controllers = _controllers(args.controller)
@@ -595,6 +635,40 @@ def _suite(args: argparse.Namespace) -> int:
     footer[0] = footer[0].replace("scenario: ", "scenario (terrain, height and rover per column and row): ", 1)
     print("", *footer, sep="\n")
     return 0
+
+
+def _faults_suite(args: argparse.Namespace) -> int:
+    from suspension.evaluation import faults_suite as fs
+
+    _check_counts(args)
+    if args.fault:
+        raise CliError("--fault and --faults: the faults suite injects its own faults, one per row")
+    if args.backend != "local":
+        raise CliError("--faults runs on the local backend only")
+    scenario = _scenario(args)
+    controllers = _controllers(args.controller)
+    protocols = [p.strip() for p in args.protocol.split(",") if p.strip()]
+    bad = [p for p in protocols if p not in fs.PROTOCOLS]
+    if bad or not protocols:
+        raise CliError(f"--protocol {args.protocol!r}: unknown {', '.join(bad) or 'protocol'}; "
+                       f"choose from {', '.join(fs.PROTOCOLS)}")
+    planned = fs.plan(scenario, protocols, fs.FAULTS)  # validates every fault before anything runs
+    _outputs(directory=args.out)
+    bar = Progress(len(planned) * len(controllers) * args.seeds, not args.no_progress)
+    try:
+        cells = fs.run_faults_suite(
+            scenario, controllers, args.seeds, protocols=protocols, jobs_n=args.jobs, on_result=bar.result
+        )
+    finally:
+        bar.close()
+    text = fs.markdown(cells)
+    if args.out is not None:
+        write_files(args.out, {"faults.md": text + "\n", "faults.png": fs.plot_png(cells)})
+    print(text)
+    footer = settings_lines(scenario, args.seeds)
+    footer[0] = footer[0].replace("scenario: ", "scenario (terrain and height per protocol): ", 1)
+    print("", *footer, sep="\n")
+    return 1 if fs.failed(cells) else 0
 
 
 def _baseline(args: argparse.Namespace) -> int:

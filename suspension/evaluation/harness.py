@@ -94,7 +94,7 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
     if scenario.rover != "fivebar" and controller.actuation != "passive":
         raise ValueError(f"the {scenario.rover} rover is passive: controller {controller.name!r} cannot drive it")
     terrain = scenario.build_terrain(seed)
-    if loop is None or loop.sim.terrain != terrain:
+    if loop is None or loop.sim.terrain != terrain or loop.faults != scenario.faults:
         loop = build_loop(scenario, controller.actuation, seed)
     sim = loop.sim
     obs = loop.reset(seed=seed, speed=scenario.speed)
@@ -167,7 +167,25 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         outcome=outcome,
         failure=f"{outcome} ({detail})" if detail else outcome,
     )
+    if scenario.faults:
+        metrics.update(fault_metrics(controller, loop))
     return Episode(seed=seed, trace=trace, metrics=metrics, qpos=qpos[: n + 1].copy())
+
+
+def fault_metrics(controller: Controller, loop: ClosedLoop) -> dict[str, Any]:
+    """What a faulted episode adds to its metrics: the faults, when each fired, what the controller detected.
+
+    ``detected`` lists the controller's own detections (``"rear_left link at 5.62 s"``; a controller
+    without a fault monitor detects nothing), so a table can say whether it noticed.
+    """
+    fired = loop.schedule.fired if loop.schedule is not None else []
+    monitor = getattr(controller, "monitor", None)
+    events = list(getattr(monitor, "events", []))
+    return {
+        "faults": "; ".join(f.spec() for f in loop.faults),
+        "fault_fired_s": "; ".join("-" if t is None else f"{t:.2f}" for t in fired),
+        "detected": "; ".join(f"{what} at {t:.2f} s" for t, what in events),
+    }
 
 
 def evaluate(

@@ -54,6 +54,12 @@ _LOOPS: dict[tuple[Scenario, str, Any], ClosedLoop] = {}
 
 def run_job(job: Job) -> JobResult:
     """Run one job in this process (the worker function of every backend)."""
+    ep, ctrl = run_job_episode(job)
+    return JobResult(job=job, metrics=ep.metrics, label=label(ctrl))
+
+
+def run_job_episode(job: Job) -> tuple[Episode, Controller]:
+    """The episode of ``job`` (trace included) and its controller, with this process's cached controllers and loops."""
     key = (job.controller, job.controller_kwargs)
     ctrl = _CONTROLLERS.get(key)
     if ctrl is None:
@@ -65,8 +71,7 @@ def run_job(job: Job) -> JobResult:
         if len(_LOOPS) > 32:  # seeded terrains make new keys every episode: keep memory bounded
             _LOOPS.clear()
         loop = _LOOPS[lkey] = build_loop(job.scenario, ctrl.actuation, job.seed)
-    ep: Episode = run_episode(ctrl, job.scenario, job.seed, loop)
-    return JobResult(job=job, metrics=ep.metrics, label=label(ctrl))
+    return run_episode(ctrl, job.scenario, job.seed, loop), ctrl
 
 
 def _init_worker() -> None:
@@ -85,6 +90,7 @@ def run_jobs(
     backend: str = "local",
     ray_address: str | None = None,
     on_result: Callable[[JobResult], None] | None = None,
+    worker: Callable[[Job], JobResult] | None = None,
 ) -> list[JobResult]:
     """Run ``jobs`` and return their results in the order given.
 
@@ -94,7 +100,10 @@ def run_jobs(
         backend: ``"local"`` (serial for 1, a process pool otherwise) or ``"ray"``.
         ray_address: Address of an existing Ray cluster; ``None`` starts a local instance.
         on_result: Called as each result arrives (progress).
+        worker: The function that runs one job (default :func:`run_job`; a module-level function,
+            so that worker processes can find it).
     """
+    work = run_job if worker is None else worker
     check_choice("backend", backend, BACKENDS)
     check_range("jobs", jobs_n, 1, 256)
     results: list[JobResult | None] = [None] * len(jobs)
@@ -105,10 +114,12 @@ def run_jobs(
             on_result(r)
 
     if backend == "ray":
+        if worker is not None:
+            raise ValueError("the ray backend runs run_job only")
         _run_ray(jobs, jobs_n, ray_address, done)
     elif jobs_n == 1:
         for i, job in enumerate(jobs):
-            done(i, run_job(job))
+            done(i, work(job))
     else:
         import multiprocessing as mp
 
@@ -116,7 +127,7 @@ def run_jobs(
         with ProcessPoolExecutor(
             max_workers=jobs_n, mp_context=mp.get_context("fork"), initializer=_init_worker
         ) as pool:
-            futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+            futures = {pool.submit(work, job): i for i, job in enumerate(jobs)}
             from concurrent.futures import as_completed
 
             for fut in as_completed(futures):

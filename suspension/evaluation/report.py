@@ -129,6 +129,7 @@ def settings_lines(scenario: Scenario, episodes: int) -> list[str]:
         f"actuation: servo P/I/D {p.servo_kp:g}/{p.servo_ki:g}/{p.servo_kd:g} limit {p.servo_torque_limit:g} N m; "
         f"passive spring {p.spring_rate:g} N m/rad damping {p.spring_damping:g} N m s/rad; wheels kv {p.wheel_kv:g} "
         f"limit {p.wheel_torque_limit:g} N m; control {p.control_hz:g} Hz, IMU {p.imu_hz:g} Hz",
+        *([f"faults: {'; '.join(f.spec() for f in scenario.faults)}"] if scenario.faults else []),
     ]
 
 

@@ -7,20 +7,34 @@ for the mean (Student's t: mean +/- t(0.975, n-1) s / sqrt(n)) and the number of
 successful episodes. As everywhere, the metric is taken over the episodes that
 crossed only; a cell where none crossed has no value (shown as ``-``, with its
 failures counted and named).
+
+Sweeps that survive. With ``out_dir``, every finished episode's metrics are
+written at once, atomically (a temporary file and a rename), as
+``out_dir/episodes/<key>.json``, where ``<key>`` is a SHA-256 of the job
+(controller and its options, the scenario's every field, the seed). With
+``resume``, the episodes found there are read back instead of being run, so a
+sweep killed part-way (even by SIGKILL: a file is either whole or absent)
+resumes where it stopped and gives the same tables, bit for bit: JSON floats
+round-trip exactly.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from suspension.evaluation.harness import count_outcomes
 from suspension.evaluation.parallel import Job, JobResult, run_jobs
+from suspension.outputs import atomic_write
+from suspension.settings import to_dict
 from suspension.task.scenario import Scenario
 
 SWEEPABLE = ("step_height", "speed", "friction", "payload_kg", "imu_noise", "spring_rate", "roughness")
@@ -122,8 +136,15 @@ def run_sweep(
     ray_address: str | None = None,
     controller_kwargs: dict[str, dict[str, Any]] | None = None,
     on_result: Callable[[JobResult], None] | None = None,
+    out_dir: Path | None = None,
+    resume: bool = False,
 ) -> list[Cell]:
-    """Run every cell and summarise it."""
+    """Run every cell and summarise it.
+
+    Args:
+        out_dir: Write each finished episode to ``out_dir/episodes/`` as it completes (see the module docstring).
+        resume: Read the episodes already in ``out_dir/episodes/`` instead of running them again.
+    """
     scenarios = sweep.scenarios(base)
     kwargs = controller_kwargs or {}
     jobs = [
@@ -132,7 +153,9 @@ def run_sweep(
         for c in controllers
         for k in range(seeds)
     ]
-    results = run_jobs(jobs, jobs_n=jobs_n, backend=backend, ray_address=ray_address, on_result=on_result)
+    results = run_resumable(
+        jobs, out_dir, resume, jobs_n=jobs_n, backend=backend, ray_address=ray_address, on_result=on_result
+    )
     cells = []
     for value, scen in zip(sweep.values, scenarios, strict=True):
         for c in controllers:
@@ -144,6 +167,78 @@ def run_sweep(
             name = rs[0].label if rs and rs[0].label else c
             cells.append(Cell(value, name, m, lo, hi, len(ok), len(rs), failure_counts([r.metrics for r in rs])))
     return cells
+
+
+def job_key(job: Job) -> str:
+    """A name for a job's result file: SHA-256 of its controller, options, every scenario field and seed."""
+    doc = {
+        "controller": job.controller,
+        "controller_kwargs": [[k, repr(v)] for k, v in job.controller_kwargs],
+        "scenario": to_dict(job.scenario),
+        "seed": job.seed,
+    }
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def _json_value(v: Any) -> Any:
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(f"{type(v).__name__} is not JSON serialisable")
+
+
+def save_result(directory: Path, result: JobResult) -> Path:
+    """Write one finished job's metrics atomically as ``directory/<job_key>.json``."""
+    path = directory / f"{job_key(result.job)}.json"
+    doc = {"key": path.stem, "label": result.label, "metrics": result.metrics}
+    atomic_write(path, json.dumps(doc, default=_json_value, sort_keys=True) + "\n")
+    return path
+
+
+def load_result(directory: Path, job: Job) -> JobResult | None:
+    """The saved result of ``job`` in ``directory``, or ``None`` if there is none (or it is unreadable)."""
+    path = directory / f"{job_key(job)}.json"
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None  # absent, or not a finished write (atomic writes leave no partial file, but be safe)
+    if not isinstance(doc, dict) or doc.get("key") != path.stem or not isinstance(doc.get("metrics"), dict):
+        return None
+    return JobResult(job=job, metrics=doc["metrics"], label=str(doc.get("label", "")))
+
+
+def run_resumable(
+    jobs: Sequence[Job],
+    out_dir: Path | None,
+    resume: bool,
+    *,
+    on_result: Callable[[JobResult], None] | None = None,
+    **kwargs: Any,
+) -> list[JobResult]:
+    """:func:`~suspension.evaluation.parallel.run_jobs`, saving each result as it completes under
+    ``out_dir/episodes/`` and, with ``resume``, reading the saved ones back instead of running them."""
+    if out_dir is None:
+        if resume:
+            raise SweepError("--resume needs --out DIR (the directory of the sweep to resume)")
+        return run_jobs(jobs, on_result=on_result, **kwargs)
+    episodes = Path(out_dir) / "episodes"
+    episodes.mkdir(parents=True, exist_ok=True)
+    done: dict[int, JobResult] = {}
+    if resume:
+        for i, job in enumerate(jobs):
+            r = load_result(episodes, job)
+            if r is not None:
+                done[i] = r
+                if on_result is not None:
+                    on_result(r)
+    todo = [j for i, j in enumerate(jobs) if i not in done]
+
+    def finished(r: JobResult) -> None:
+        save_result(episodes, r)
+        if on_result is not None:
+            on_result(r)
+
+    fresh = iter(run_jobs(todo, on_result=finished, **kwargs))
+    return [done[i] if i in done else next(fresh) for i in range(len(jobs))]
 
 
 def failure_counts(episodes: Sequence[dict[str, Any]]) -> str:

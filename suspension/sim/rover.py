@@ -175,6 +175,15 @@ class RoverSim:
         self._integral = np.zeros(4)
         self._warnings = 0
         self._closure: float | None = None  # closure violation of the current state, once computed
+        # Injected link faults (suspension.task.faults): the servos' own gains, to restore on reset.
+        self._servo_gains = (
+            (m.actuator_gainprm[self._servo, 0].copy(), m.actuator_biasprm[self._servo, 1:3].copy())
+            if rover == "fivebar"
+            else None
+        )
+        self._stuck: dict[int, float] = {}
+        self.link_faults: list[str] = ["", "", "", ""]
+        """Each link's injected fault: ``""``, ``"limp"`` or ``"stuck"`` (cleared by :meth:`reset`)."""
         self.reset()
 
     def _sensor_slice(self, name: str) -> slice:
@@ -190,6 +199,8 @@ class RoverSim:
         accepted so that every layer shares one reset signature.
         """
         del seed
+        if any(self.link_faults):
+            self.clear_link_faults()
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._key)
         self.data.ctrl[:] = 0.0
         self._integral[:] = 0.0
@@ -225,6 +236,63 @@ class RoverSim:
         self._warnings = self._warning_count()
         self._closure = None
 
+    def set_link_fault(self, index: int, mode: str) -> None:
+        """Inject a fault on control link ``index`` (paper order) until :meth:`reset`.
+
+        ``limp``: the servo's P, D and I gains are zeroed in the model, so it
+        produces no torque and the link moves with the chain. ``stuck``: the
+        servo keeps its gains but holds the angle the link has now, whatever it
+        is commanded (the other link of that side is then kept inside the
+        five-bar's reachable set with it).
+        """
+        if self._servo_gains is None:
+            raise ValueError(f"the {self.rover} rover has no control links to fault")
+        if mode not in ("limp", "stuck"):
+            raise ValueError(f"link fault {mode!r} is not valid: choose limp or stuck")
+        self.link_faults[index] = mode
+        if mode == "limp":
+            a = self._servo[index]
+            self.model.actuator_gainprm[a, 0] = 0.0
+            self.model.actuator_biasprm[a, 1:3] = 0.0
+            self._stuck.pop(index, None)
+        else:
+            self._stuck[index] = float(self.data.qpos[self._link_qpos[index]])
+
+    def clear_link_faults(self) -> None:
+        """Restore every servo's gains and release every held link."""
+        if self._servo_gains is not None:
+            gain, bias = self._servo_gains
+            self.model.actuator_gainprm[self._servo, 0] = gain
+            self.model.actuator_biasprm[self._servo, 1:3] = bias
+        self._stuck.clear()
+        self.link_faults = ["", "", "", ""]
+
+    def _hold_stuck(self, targets: Array) -> Array:
+        """``targets`` with stuck links at their held angle and their side's other link reachable with it."""
+        t = targets.copy()
+        for i, held in self._stuck.items():
+            t[i] = held
+        for side, (rear, front) in (("left", (0, 2)), ("right", (1, 3))):
+            fb = self.fivebar[side]
+            if fb.reachable(t[front], t[rear], LINK_LIMIT):
+                continue
+            # Move the side's free link from its present (reachable) angle towards its command, as far as allowed.
+            free = front if rear in self._stuck else rear
+            if free in self._stuck:
+                continue  # both held: nothing to choose
+            now = float(self.data.qpos[self._link_qpos[free]])
+            want = float(t[free])
+            lo, hi = 0.0, 1.0
+            for _ in range(14):
+                mid = 0.5 * (lo + hi)
+                t[free] = now + mid * (want - now)
+                if fb.reachable(t[front], t[rear], LINK_LIMIT):
+                    lo = mid
+                else:
+                    hi = mid
+            t[free] = now + lo * (want - now)
+        return t
+
     def clip_links(self, targets: ArrayLike) -> Array:
         """Clip four link-angle targets (paper order) into limits and the reachable set."""
         if not self.fivebar:
@@ -254,6 +322,8 @@ class RoverSim:
         applied: Array | None = None
         if self.actuation == "servo":
             targets = self.clip_links(link_targets) if link_targets is not None else self._last_targets()
+            if self._stuck:
+                targets = self._hold_stuck(targets)
             error = targets - d.qpos[self._link_qpos]
             ki, kp = self.physics.servo_ki, self.physics.servo_kp
             self._integral += error * self.physics.control_dt

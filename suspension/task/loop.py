@@ -19,6 +19,7 @@ from suspension.estimation.base import Estimate, Estimator, euler_rates, update_
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, make_estimator
 from suspension.estimation.imu import ImuNoise
 from suspension.sim.rover import RoverSim
+from suspension.task.faults import Fault, FaultSchedule, scan_blackout
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
 from suspension.types import Array
 
@@ -35,6 +36,7 @@ class ClosedLoop:
         *,
         imu_noise: str = "ideal",
         estimator: str = DEFAULT_ESTIMATOR,
+        faults: tuple[Fault, ...] = (),
     ) -> None:
         """Wire the sim to an IMU noise model and an estimator.
 
@@ -42,6 +44,7 @@ class ClosedLoop:
             sim: The rover simulation.
             imu_noise: IMU noise preset name.
             estimator: Estimator name.
+            faults: Faults to inject (:mod:`suspension.task.faults`).
         """
         self.sim = sim
         hz = sim.physics.imu_hz
@@ -53,6 +56,11 @@ class ClosedLoop:
         self.speed = 0.7
         self.estimate = self.truth()
         self.last_imu = np.zeros((sim.physics.imu_per_control, 6))
+        self.faults = tuple(faults)
+        self.schedule = FaultSchedule(self.faults, sim) if self.faults else None
+        self.imu_age = 0.0
+        self.perception: object | None = None
+        """A terrain perception in the loop, if any (the scan-dropout hook acts on it)."""
 
     def reset(self, *, seed: int | None = None, speed: float = 0.7) -> Observation:
         """Reset the sim, the noise realisation and the estimator."""
@@ -64,12 +72,35 @@ class ClosedLoop:
         clean = self.sim.imu()[None, :]
         self.last_imu = self.noise.corrupt(clean)
         self.estimate = update_many(self.estimator, self.last_imu, self._dt_imu)
+        self.imu_age = 0.0
+        if self.schedule is not None:
+            self.schedule.reset()
+            self._update_faults()
         return self.observation()
 
     def step(self, targets: Array | None) -> Observation:
         """Apply ``targets`` for one control period and return the next observation."""
-        self.sense(self.sim.step(targets, self.speed).imu)
+        if self.schedule is None:
+            self.sense(self.sim.step(targets, self.speed).imu)
+            return self.observation()
+        self._update_faults()
+        clean = self.schedule.imu_spike(self.sim.step(targets, self.speed).imu)
+        if self.schedule.imu_dropped:
+            self.noise.corrupt(clean)  # drawn and lost: after the dropout the noise is the fault-free one
+            self.imu_age += self.control_dt
+        else:
+            self.sense(clean)
+            self.imu_age = 0.0
         return self.observation()
+
+    def _update_faults(self) -> None:
+        """Fire the fault triggers reached now (from ground truth) and apply the servo and scan faults."""
+        assert self.schedule is not None
+        faces = self.sim.faces()
+        front = max(self.sim.wheel_positions()[[0, 3], 0].tolist())
+        self.schedule.update(self.sim.time, front - faces[0].x if faces else None)
+        if self.perception is not None:
+            scan_blackout(self.perception, self.schedule.scan_dropped)
 
     def sense(self, clean: Array) -> None:
         """Corrupt clean IMU samples, shape (n, 6), and feed them to the estimator in order.
@@ -94,6 +125,9 @@ class ClosedLoop:
     def observation(self) -> Observation:
         """What a controller sees now: the estimate, the terrain ahead and the encoders."""
         est = self.estimate
+        links = self.sim.link_angles()
+        if self.schedule is not None:
+            links = links + self.schedule.encoder_offset
         x = float(self.sim.chassis_position()[0])
         face = self.sim.next_face()
         distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
@@ -106,10 +140,11 @@ class ClosedLoop:
             roll_rate=est.roll_rate,
             distance=distance,
             obstacle_height=height,
-            link_angles=self.sim.link_angles(),
+            link_angles=links,
             link_rates=self.sim.link_rates(),
             speed=self.speed,
             dt=self.control_dt,
+            imu_age=self.imu_age,
         )
 
 
@@ -128,4 +163,4 @@ def build_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> C
         payload_kg=scenario.payload_kg,
         rover=scenario.rover,
     )
-    return ClosedLoop(sim, imu_noise=scenario.imu_noise, estimator=scenario.estimator)
+    return ClosedLoop(sim, imu_noise=scenario.imu_noise, estimator=scenario.estimator, faults=scenario.faults)

@@ -67,6 +67,8 @@ class Observation:
     """Commanded forward speed, m/s."""
     dt: float = 0.02
     """Control period, s: the time until the next observation (set by the closed loop)."""
+    imu_age: float = 0.0
+    """Time since the last IMU sample reached the estimator, s (0 while samples arrive; an IMU dropout ages it)."""
 
     def paper_vector(self) -> NDArray[np.float32]:
         """The paper's observation ``[pitch deg, roll deg, distance m, height cm]``, clipped to +/-50."""

@@ -21,6 +21,7 @@ from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SPEED_RANGE
 from suspension.sim.scene import PAYLOAD_RANGE, ROVERS, front_axle_x
 from suspension.sim.terrain import APPROACH_RANGE, ROUGHNESS_RANGE, STEP_HEIGHT_RANGE, Terrain
+from suspension.task.faults import LINK_KINDS, Fault, as_faults
 from suspension.task.rules import PAPER_STEPS
 from suspension.task.terrains import get as terrain_entry
 
@@ -57,6 +58,8 @@ class Scenario:
     """Episode time limit, s; default: the approach at the commanded speed plus the paper's 430 steps."""
     physics: PhysicsSettings = field(default_factory=PhysicsSettings)
     """The rest of the plant (its friction and spring rate are replaced by the fields above)."""
+    faults: tuple[Fault, ...] = ()
+    """Faults injected into the closed loop (:mod:`suspension.task.faults`); none by default."""
 
     def __post_init__(self) -> None:
         terrain_entry(self.terrain)
@@ -75,6 +78,18 @@ class Scenario:
             check_range("time limit", self.time_limit, 0.1, 600.0, unit="s")
         # Validates friction and spring rate with the plant's own ranges.
         self.plant()
+        if self.faults:
+            self._check_faults()
+
+    def _check_faults(self) -> None:
+        # A JSON scenario gives its faults as mappings: make them faults (the field stays a hashable tuple).
+        object.__setattr__(self, "faults", as_faults(self.faults))
+        if self.rover != "fivebar" and any(f.kind in LINK_KINDS for f in self.faults):
+            raise SettingsError(f"the {self.rover} rover has no control links: link faults need the fivebar rover")
+        if any(f.trigger == "distance" for f in self.faults) and not self.build_terrain().faces(front_axle_x()):
+            raise SettingsError(
+                f"the {self.terrain} terrain has no face: give fault triggers as a time (t=SECONDS)"
+            )
 
     def plant(self) -> PhysicsSettings:
         """The effective plant settings."""
