@@ -212,13 +212,13 @@ def test_scan_blackout_hook_on_the_perception():
 
 
 def test_loop_applies_scan_dropout_to_its_perception():
-    loop = build_loop(with_faults(SHORT, "scan-dropout@t=0.1,for=0.2"), "passive", 0)
-    loop.perception = TerrainPerception("lidar")
+    scen = dataclasses.replace(SHORT, perception="lidar")
+    loop = build_loop(with_faults(scen, "scan-dropout@t=0.1,for=0.2"), "passive", 0)
     loop.reset(seed=0, speed=0.7)
     seen = []
     for _ in range(20):
         loop.step(None)
-        seen.append((loop.sim.time, loop.perception.spec.dropout))  # type: ignore[attr-defined]
+        seen.append((loop.sim.time, loop.perception.spec.dropout))
     assert {d for t, d in seen if 0.14 < t < 0.3} == {1.0}
     assert {d for t, d in seen if t > 0.34} == {0.01}
 
@@ -298,7 +298,7 @@ def test_faults_suite_names_every_outcome_and_catches_errors():
     for c in cells:
         assert c.episodes == 1 and c.nonfinite == 0 and not c.errors
     text = markdown(cells, faults)
-    assert "| scan-dropout@-1.5,for=2 | - | not run: no scan in the loop" in text
+    assert "| scan-dropout@-1.5,for=2 | - | not run: no scan under the exact map" in text
     assert "detected 1/1" in text  # the PID notices its dropout
     bad = fault_job(Job("no-such-controller", SHORT, 0))
     assert bad.metrics["outcome"] == "error" and "no-such-controller" in bad.metrics["error"]

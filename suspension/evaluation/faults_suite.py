@@ -15,9 +15,10 @@ itself the same way (a name, a caption and a function from the base scenario
 to the protocol's scenario) and is then a ``--protocol`` choice. The faults are
 triggered by distance to the first face, so a protocol must have one.
 
-``scan-dropout`` acts on a terrain perception in the loop; under the exact map
-the closed loop uses today it changes nothing, so it is listed but not run
-(:data:`NOT_APPLICABLE`), and its hook is tested on the perception directly.
+``scan-dropout`` blacks out the loop's terrain scan; under the paper's exact
+map (``--perception ideal``, the default) there is no scan, so it is listed but
+not run there (:data:`NOT_APPLICABLE`); with ``--perception lidar`` or
+``stereo`` it runs like every other fault.
 """
 
 from __future__ import annotations
@@ -47,8 +48,8 @@ FAULTS: tuple[str, ...] = (
     "scan-dropout@-1.5,for=2",
 )
 """The suite's faults (``none``: the fault-free reference), each from 0.3 m before the face unless stated."""
-NOT_APPLICABLE = {"scan-dropout": "no scan in the loop: the closed loop uses the exact map"}
-"""Fault kinds listed but not run, and why."""
+NOT_APPLICABLE = {"scan-dropout": "no scan under the exact map (--perception ideal)"}
+"""Fault kinds that the exact map makes moot, and why (run with any other perception)."""
 
 
 @dataclass(frozen=True)
@@ -131,8 +132,9 @@ def plan(base: Scenario, protocols: Sequence[str], faults: Sequence[str]) -> lis
     for p in protocols:
         proto = PROTOCOLS[p]
         scen = proto.scenario(base)
+        exact = scen.perception == "ideal"
         for spec in faults:
-            if spec != "none" and parse_fault(spec).kind in NOT_APPLICABLE:
+            if spec != "none" and exact and parse_fault(spec).kind in NOT_APPLICABLE:
                 continue
             fs = () if spec == "none" else (parse_fault(spec),)
             out.append((p, spec, dataclasses.replace(scen, faults=fs)))

@@ -21,6 +21,7 @@ from suspension.estimation.imu import ImuNoise
 from suspension.sim.rover import RoverSim
 from suspension.task.faults import Fault, FaultSchedule, scan_blackout
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
+from suspension.task.perception import TerrainPerception
 from suspension.types import Array
 
 if TYPE_CHECKING:
@@ -37,6 +38,7 @@ class ClosedLoop:
         imu_noise: str = "ideal",
         estimator: str = DEFAULT_ESTIMATOR,
         faults: tuple[Fault, ...] = (),
+        perception: str = "ideal",
     ) -> None:
         """Wire the sim to an IMU noise model and an estimator.
 
@@ -45,6 +47,8 @@ class ClosedLoop:
             imu_noise: IMU noise preset name.
             estimator: Estimator name.
             faults: Faults to inject (:mod:`suspension.task.faults`).
+            perception: Terrain-perception preset (:data:`suspension.task.perception.PRESETS`):
+                ``ideal`` hands over the map's exact distance and height, as the paper did.
         """
         self.sim = sim
         hz = sim.physics.imu_hz
@@ -53,14 +57,15 @@ class ClosedLoop:
         self._dt_imu = 1.0 / hz
         self.control_dt = sim.physics.control_dt
         self._per_control = sim.physics.imu_per_control
+        self.perception = TerrainPerception(perception)
+        self.terrain_estimate: tuple[float, float] = (NO_OBSTACLE_DISTANCE, 0.0)
+        """The perceived (distance to the next face, its height), m, of the latest step."""
         self.speed = 0.7
         self.estimate = self.truth()
         self.last_imu = np.zeros((sim.physics.imu_per_control, 6))
         self.faults = tuple(faults)
         self.schedule = FaultSchedule(self.faults, sim) if self.faults else None
         self.imu_age = 0.0
-        self.perception: object | None = None
-        """A terrain perception in the loop, if any (the scan-dropout hook acts on it)."""
 
     def reset(self, *, seed: int | None = None, speed: float = 0.7) -> Observation:
         """Reset the sim, the noise realisation and the estimator."""
@@ -76,12 +81,17 @@ class ClosedLoop:
         if self.schedule is not None:
             self.schedule.reset()
             self._update_faults()
+        # Its own stream: the same seed must not give the IMU and the scan the same random draws.
+        scan_seed = None if seed is None else int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
+        self.perception.reset(seed=scan_seed)
+        self._perceive(0.0)
         return self.observation()
 
     def step(self, targets: Array | None) -> Observation:
         """Apply ``targets`` for one control period and return the next observation."""
         if self.schedule is None:
             self.sense(self.sim.step(targets, self.speed).imu)
+            self._perceive(self.control_dt)
             return self.observation()
         self._update_faults()
         clean = self.schedule.imu_spike(self.sim.step(targets, self.speed).imu)
@@ -91,6 +101,7 @@ class ClosedLoop:
         else:
             self.sense(clean)
             self.imu_age = 0.0
+        self._perceive(self.control_dt)
         return self.observation()
 
     def _update_faults(self) -> None:
@@ -99,8 +110,21 @@ class ClosedLoop:
         faces = self.sim.faces()
         front = max(self.sim.wheel_positions()[[0, 3], 0].tolist())
         self.schedule.update(self.sim.time, front - faces[0].x if faces else None)
-        if self.perception is not None:
-            scan_blackout(self.perception, self.schedule.scan_dropped)
+        scan_blackout(self.perception, self.schedule.scan_dropped)
+
+    def _perceive(self, dt: float) -> None:
+        """Advance the terrain perception by ``dt`` (exact perception is read on demand instead)."""
+        if not self.perception.spec.exact:
+            est = self.estimate
+            self.terrain_estimate = self.perception.update(self.sim, est.pitch, est.roll, dt)
+
+    def terrain_truth(self) -> tuple[float, float]:
+        """The true (distance from the chassis centre to the next face, its height), m (50 and 0 if none)."""
+        x = float(self.sim.chassis_position()[0])
+        face = self.sim.next_face()
+        distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
+        height = face.height if face is not None else 0.0
+        return distance, height
 
     def sense(self, clean: Array) -> None:
         """Corrupt clean IMU samples, shape (n, 6), and feed them to the estimator in order.
@@ -128,10 +152,8 @@ class ClosedLoop:
         links = self.sim.link_angles()
         if self.schedule is not None:
             links = links + self.schedule.encoder_offset
-        x = float(self.sim.chassis_position()[0])
-        face = self.sim.next_face()
-        distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
-        height = face.height if face is not None else 0.0
+        # Exact perception reads the map now (so a restored or replayed state is seen at once).
+        distance, height = self.terrain_truth() if self.perception.spec.exact else self.terrain_estimate
         return Observation(
             t=self.sim.time,
             pitch=est.pitch,
@@ -163,4 +185,10 @@ def build_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> C
         payload_kg=scenario.payload_kg,
         rover=scenario.rover,
     )
-    return ClosedLoop(sim, imu_noise=scenario.imu_noise, estimator=scenario.estimator, faults=scenario.faults)
+    return ClosedLoop(
+        sim,
+        imu_noise=scenario.imu_noise,
+        estimator=scenario.estimator,
+        perception=scenario.perception,
+        faults=scenario.faults,
+    )
