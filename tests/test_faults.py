@@ -158,7 +158,7 @@ def test_stuck_servo_holds_its_angle_whatever_it_is_commanded():
 
 
 def test_encoder_bias_is_on_what_the_controller_sees_only():
-    loop, rows = _rollout(with_faults(SHORT, "encoder-bias:front_right@t=0.5,bias=7"))
+    _loop, rows = _rollout(with_faults(SHORT, "encoder-bias:front_right@t=0.5,bias=7"))
     for obs, true, _, _, t in rows:
         expect = np.zeros(4)
         if t > 0.51:
@@ -306,8 +306,22 @@ def test_faults_suite_names_every_outcome_and_catches_errors():
 
 def test_run_json_records_the_faults(capsys):
     code = main(
-        ["run", "--controller", "pid", "--episodes", "1", "--format", "json", "--no-floor", "--step-height", "0.1",
-         "--fault", "imu-dropout@t=1,for=0.5", "--fault", "encoder-bias:rear_left@t=2,bias=12"]
+        [
+            "run",
+            "--controller",
+            "pid",
+            "--episodes",
+            "1",
+            "--format",
+            "json",
+            "--no-floor",
+            "--step-height",
+            "0.1",
+            "--fault",
+            "imu-dropout@t=1,for=0.5",
+            "--fault",
+            "encoder-bias:rear_left@t=2,bias=12",
+        ]
     )
     assert code == 0
     doc = json.loads(capsys.readouterr().out)

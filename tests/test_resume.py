@@ -85,7 +85,9 @@ def test_job_key_and_round_trip(tmp_path):
     metrics = {"peak_pitch_deg": 0.1 + 0.2, "nan": float("nan"), "success": True, "outcome": "crossed"}
     save_result(tmp_path, JobResult(a, metrics, "passive"))
     back = load_result(tmp_path, a)
-    assert back is not None and back.metrics["peak_pitch_deg"] == 0.1 + 0.2 and back.metrics["nan"] != back.metrics["nan"]
+    assert (
+        back is not None and back.metrics["peak_pitch_deg"] == 0.1 + 0.2 and back.metrics["nan"] != back.metrics["nan"]
+    )
     (tmp_path / f"{job_key(a)}.json").write_text('{"key": "x", "metr')
     assert load_result(tmp_path, a) is None
 

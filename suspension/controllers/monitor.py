@@ -138,8 +138,11 @@ class FaultMonitor:
             self._imu_flagged = ""
 
     def clean(self, obs: Observation) -> Observation:
-        """``obs`` with non-finite encoder readings replaced (angles by the modelled ones, rates by 0) and a
-        non-finite distance or height read as no face; ``obs`` itself when every value is finite."""
+        """``obs`` with its non-finite readings replaced; ``obs`` itself when every value is finite.
+
+        Encoder angles are replaced by the modelled ones, rates by 0, and a
+        non-finite distance or height reads as no face ahead.
+        """
         links, rates = np.asarray(obs.link_angles, float), np.asarray(obs.link_rates, float)
         ok_links, ok_rates = bool(np.all(np.isfinite(links))), bool(np.all(np.isfinite(rates)))
         ok_face = math.isfinite(obs.distance) and math.isfinite(obs.obstacle_height)

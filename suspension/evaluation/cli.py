@@ -256,7 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
     _controller_flags(suite, policy=False)
     _scenario_flags(suite, terrain=False, seed_help="seed of each cell's first episode")
     _parallel_flags(suite)
-    suite.add_argument("--out", type=_path, metavar="DIR", help="write suite.md here (with --faults: faults.md, faults.png)")
+    suite.add_argument(
+        "--out", type=_path, metavar="DIR", help="write suite.md here (with --faults: faults.md, faults.png)"
+    )
     suite.add_argument(
         "--faults",
         action="store_true",
@@ -693,8 +695,10 @@ def _faults_suite(args: argparse.Namespace) -> int:
     protocols = [p.strip() for p in args.protocol.split(",") if p.strip()]
     bad = [p for p in protocols if p not in fs.PROTOCOLS]
     if bad or not protocols:
-        raise CliError(f"--protocol {args.protocol!r}: unknown {', '.join(bad) or 'protocol'}; "
-                       f"choose from {', '.join(fs.PROTOCOLS)}")
+        raise CliError(
+            f"--protocol {args.protocol!r}: unknown {', '.join(bad) or 'protocol'}; "
+            f"choose from {', '.join(fs.PROTOCOLS)}"
+        )
     planned = fs.plan(scenario, protocols, fs.FAULTS)  # validates every fault before anything runs
     _outputs(directory=args.out)
     bar = Progress(len(planned) * len(controllers) * args.seeds, not args.no_progress)

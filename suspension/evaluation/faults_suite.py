@@ -260,7 +260,9 @@ def plot_png(cells: Sequence[FaultCell], faults: Sequence[str] = FAULTS) -> byte
         ax.axhline(20.0, color="0.3", ls=":", lw=1.0, label="paper's 20 deg limit")
         ax.set_xticks(np.arange(len(run)), [f.replace("@", "\n@") for f in run], fontsize=8)
         ax.set_ylabel("peak pitch over crossing episodes (deg)")
-        ax.set_title(f"Controllers against faults: protocol {p} ({PROTOCOLS[p].caption}); red x: not every seed crossed")
+        ax.set_title(
+            f"Controllers against faults: protocol {p} ({PROTOCOLS[p].caption}); red x: not every seed crossed"
+        )
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
@@ -275,8 +277,8 @@ __all__ = [
     "PROTOCOLS",
     "FaultCell",
     "Protocol",
-    "fault_job",
     "failed",
+    "fault_job",
     "markdown",
     "plot_png",
     "register_protocol",

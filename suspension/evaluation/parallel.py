@@ -61,7 +61,8 @@ _LOOPS: dict[tuple[Scenario, str, Any], ClosedLoop] = {}
 def run_job(job: Job) -> JobResult:
     """Run one job in this process (the worker function of every backend)."""
     ep, ctrl = run_job_episode(job)
-    return JobResult(job=job, metrics=ep.metrics, label=label(ctrl))
+    kept = ep if job.keep_episode else None
+    return JobResult(job=job, metrics=ep.metrics, label=label(ctrl), episode=kept, actuation=ctrl.actuation)
 
 
 def run_job_episode(job: Job) -> tuple[Episode, Controller]:

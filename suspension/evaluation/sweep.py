@@ -156,6 +156,16 @@ def run_sweep(
     """Run every cell and summarise it.
 
     Args:
+        sweep: The parsed sweep.
+        base: The scenario the swept field is set in.
+        controllers: Controller names.
+        seeds: Episodes per cell.
+        metric: The metric summarised.
+        jobs_n: Parallel workers.
+        backend: ``local`` or ``ray``.
+        ray_address: An existing Ray cluster, or ``None``.
+        controller_kwargs: Factory options per controller name.
+        on_result: Called as each episode's result arrives (read back or run).
         out_dir: Write each finished episode to ``out_dir/episodes/`` as it completes (see the module docstring).
         resume: Read the episodes already in ``out_dir/episodes/`` instead of running them again.
     """
@@ -228,8 +238,11 @@ def run_resumable(
     on_result: Callable[[JobResult], None] | None = None,
     **kwargs: Any,
 ) -> list[JobResult]:
-    """:func:`~suspension.evaluation.parallel.run_jobs`, saving each result as it completes under
-    ``out_dir/episodes/`` and, with ``resume``, reading the saved ones back instead of running them."""
+    """:func:`~suspension.evaluation.parallel.run_jobs`, saving each result under ``out_dir/episodes/``.
+
+    Each result is written as it completes; with ``resume``, the saved ones are
+    read back instead of being run (``out_dir=None``: no files, no resume).
+    """
     if out_dir is None:
         if resume:
             raise SweepError("--resume needs --out DIR (the directory of the sweep to resume)")
