@@ -85,6 +85,7 @@ QP_SOLVERS = ("osqp", "clarabel", "daqp", "quadprog", "proxqp", "piqp", "highs",
 TERMINALS = ("dare", "none")
 REFERENCES = ("rest", "schedule")
 _SIDES = (("left", 2, 0), ("right", 3, 1))  # side, index of its front link, of its rear link
+_PARTNER = {0: 2, 2: 0, 1: 3, 3: 1}  # the other link of each link's five-bar
 
 
 @dataclass(frozen=True)
@@ -656,6 +657,30 @@ class MPCController:
             warm = u_lin.reshape(-1)
         for i, angle in mon.held.items():
             u_lin[:, i] = angle
+            # Linearise the held link's side about where it is: a pair the chain has reached.
+            other = _PARTNER[i]
+            u_lin[:, other] = np.asarray(obs.link_angles, float)[other]
+        try:
+            plan = self._solve(obs, qp, u0, u_lin, warm)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
+            # A model the faulted chain has left (e.g. a held link outside the kinematics' reach):
+            # hold the last command rather than raise.
+            mon.events.append((obs.t, f"mpc model failure ({type(exc).__name__})"))
+            self.fallbacks += 1
+            plan = np.repeat(u0[None], N, axis=0)
+        self.last_solution = plan.copy()
+        cmd = mon.command(self._project(plan[0], u0), obs)
+        plan = plan.copy()
+        plan[0] = cmd
+        self._plan = plan
+        self._last = cmd
+        return cmd.copy()
+
+    def _solve(self, obs: Observation, qp: QP, u0: Array, u_lin: Array, warm: Array | None) -> Array:
+        """The plan (N, 4): the QP's solution about ``u_lin``, or ``u_lin`` when the solver fails."""
+        s = self.settings
+        N = s.horizon
+        mon = self.monitor
         self._xi_shift = self._progress(obs)
         st = self.stages(obs, u_lin)
         P_term = None
@@ -679,16 +704,8 @@ class MPCController:
         self.last_stages = st
         if sol is None or not np.all(np.isfinite(sol)):
             self.fallbacks += 1
-            plan = u_lin
-        else:
-            plan = sol.reshape(N, 4)
-        self.last_solution = plan.copy()
-        cmd = mon.command(self._project(plan[0], u0), obs)
-        plan = plan.copy()
-        plan[0] = cmd
-        self._plan = plan
-        self._last = cmd
-        return cmd.copy()
+            return u_lin
+        return np.asarray(sol.reshape(N, 4))
 
     def _project(self, u: Array, u0: Array) -> Array:
         """Enforce the hard limits on the first move exactly (a capped solve may be slightly off)."""
