@@ -96,7 +96,8 @@ def main() -> int:
     p.add_argument("--time-limit", type=float, default=2.0, help="episode time limit, s")
     args = p.parse_args()
     if not 1 <= args.warmup < args.episodes <= 100_000 or not 1 <= args.jobs <= 64 or not 0.2 <= args.time_limit:
-        print("soak: need 1 <= --warmup < --episodes <= 100000, 1 <= --jobs <= 64, --time-limit >= 0.2", file=sys.stderr)
+        need = "1 <= --warmup < --episodes <= 100000, 1 <= --jobs <= 64, --time-limit >= 0.2"
+        print(f"soak: need {need}", file=sys.stderr)
         return 2
     plan = jobs(args.episodes, args.time_limit)
     samples: list[tuple[int, int]] = []

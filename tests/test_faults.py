@@ -327,3 +327,11 @@ def test_run_json_records_the_faults(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert [f["kind"] for f in doc["scenario"]["faults"]] == ["imu-dropout", "encoder-bias"]
     assert isinstance(doc["scenario"]["faults"][0], dict) and Fault(**doc["scenario"]["faults"][0])
+
+
+def test_monitor_off_detects_nothing_but_still_guards_commands():
+    ctrl = make("pid", monitor=False)
+    ep = run_episode(ctrl, with_faults(SHORT, "imu-dropout@t=0.5,for=0.5"), 0)
+    assert ep.metrics["detected"] == ""
+    ctrl.reset(seed=0)
+    assert np.all(np.isfinite(ctrl.act(_obs(distance=math.nan))))

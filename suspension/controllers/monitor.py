@@ -70,6 +70,9 @@ class MonitorSettings:
     """Estimated pitch or roll rate beyond which the IMU is implausible, rad/s."""
     imu_holdoff: float = 0.5
     """The IMU stays untrusted this long after its last stale or implausible observation, s."""
+    enabled: bool = True
+    """Detect and degrade; ``False`` (``--no-monitor``, for comparison): detect nothing, keep only the
+    guard against non-finite commands."""
 
     def __post_init__(self) -> None:
         check_range("threshold_deg", self.threshold_deg, 0.5, 37.0, unit="deg")
@@ -108,6 +111,8 @@ class FaultMonitor:
     def observe(self, obs: Observation) -> None:
         """Update the link residuals and the IMU's health from one observation (call first in ``act``)."""
         s = self.settings
+        if not s.enabled:
+            return
         links = np.asarray(obs.link_angles, dtype=float)
         if self._expected is None:
             self._expected = links.copy()

@@ -71,7 +71,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from suspension.controllers.monitor import FaultMonitor
+from suspension.controllers.monitor import FaultMonitor, MonitorSettings
 from suspension.settings import check_choice, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT, FiveBar, shipped_fivebar, shipped_track_half
 from suspension.sim.scene import WHEEL_RADIUS
@@ -730,8 +730,13 @@ class MPCController:
         return cmd
 
 
-def make_mpc(config: str | Path | None = None, settings: MPCSettings | None = None, **overrides: Any) -> MPCController:
-    """Build the MPC from ``settings``, a YAML ``config`` path or the shipped one, with field ``overrides``."""
+def make_mpc(
+    config: str | Path | None = None, settings: MPCSettings | None = None, monitor: bool = True, **overrides: Any
+) -> MPCController:
+    """Build the MPC from ``settings``, a YAML ``config`` path or the shipped one, with field ``overrides``.
+
+    ``monitor=False`` turns fault detection and the safe behaviour off (for comparison).
+    """
     import dataclasses
 
     if settings is None:
@@ -744,7 +749,10 @@ def make_mpc(config: str | Path | None = None, settings: MPCSettings | None = No
         if unknown:
             raise TypeError(f"unknown MPC option(s): {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
         settings = dataclasses.replace(settings, **overrides)
-    return MPCController(settings=settings)
+    ctrl = MPCController(settings=settings)
+    if not monitor:
+        ctrl.monitor = FaultMonitor(MonitorSettings(enabled=False))
+    return ctrl
 
 
 __all__ = [

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from suspension.controllers.monitor import FaultMonitor
+from suspension.controllers.monitor import FaultMonitor, MonitorSettings
 from suspension.settings import SettingsError, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT, shipped_fivebar
 from suspension.task.observation import Observation
@@ -247,15 +247,23 @@ class PIDController:
         return cmd
 
 
-def make_pid(config: str | Path | None = None, settings: PIDSettings | None = None, **kwargs: object) -> PIDController:
-    """Build the PID controller from ``settings``, a YAML ``config`` path, or the shipped gains."""
+def make_pid(
+    config: str | Path | None = None, settings: PIDSettings | None = None, monitor: bool = True, **kwargs: object
+) -> PIDController:
+    """Build the PID controller from ``settings``, a YAML ``config`` path, or the shipped gains.
+
+    ``monitor=False`` turns fault detection and the safe behaviour off (for comparison).
+    """
     if settings is None:
         settings = PIDSettings.load(config or DEFAULT_CONFIG)
     elif config is not None:
         raise ValueError("give either config or settings, not both")
     if kwargs:
         raise TypeError(f"unknown PID option(s): {', '.join(sorted(kwargs))}")
-    return PIDController(settings=settings)
+    ctrl = PIDController(settings=settings)
+    if not monitor:
+        ctrl.monitor = FaultMonitor(MonitorSettings(enabled=False))
+    return ctrl
 
 
 __all__ = ["DEFAULT_CONFIG", "PIDController", "PIDSettings", "make_pid"]

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from suspension.controllers.monitor import FaultMonitor
+from suspension.controllers.monitor import FaultMonitor, MonitorSettings
 from suspension.task.observation import (
     NO_OBSTACLE_DISTANCE,
     Observation,
@@ -128,6 +128,7 @@ class SacController:
         model: Any = None,
         observation: str | None = None,
         act_distance: float | None = None,
+        monitor: bool = True,
     ) -> None:
         """Load the policy.
 
@@ -137,6 +138,7 @@ class SacController:
             observation: ``paper`` or ``full``; default: from the model's observation size.
             act_distance: Distance to the face at which the policy takes over, m;
                 default: the saved task settings, else the env's default.
+            monitor: Fault detection and the safe behaviour (``False``: off, for comparison).
         """
         # Bound once: act() runs every control step.
         self._to_input = observation_vector
@@ -174,7 +176,7 @@ class SacController:
         self.act_distance = float(
             act_distance if act_distance is not None else settings.get("act_distance", ACT_DISTANCE)
         )
-        self.monitor = FaultMonitor()
+        self.monitor = FaultMonitor(MonitorSettings(enabled=monitor))
         self._trusted: tuple[float, float] = (0.0, 0.0)
 
     def reset(self, *, seed: int | None = None) -> None:

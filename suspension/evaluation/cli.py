@@ -197,6 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
             "suspension-eval run --controller sac",
             "suspension-eval run --step-height 0.28 --speed 0.5 --episodes 5 --format markdown",
             "suspension-eval run --controller pid,mpc --out results/ --video traversal.mp4",
+            "suspension-eval run --controller pid,mpc --fault servo-limp:rear_left@-0.3",
+            "suspension-eval run --fault imu-dropout@t=4,for=1 --fault encoder-bias:front_right@-0.5,bias=12",
         ),
     )
     _controller_flags(run)
@@ -251,7 +253,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Every controller on the five-bar and the passive ones on the rocker-bogie, on the 32 cm step, "
         "the 32 cm drop, a 20 cm step under the left wheels and 3 cm RMS rough ground.",
         formatter_class=_Formatter,
-        epilog=_examples("suspension-eval suite --jobs 2", "suspension-eval suite --controller passive,mpc --seeds 5"),
+        epilog=_examples(
+            "suspension-eval suite --jobs 2",
+            "suspension-eval suite --controller passive,mpc --seeds 5",
+            "suspension-eval suite --faults --jobs 2 --out faults/   # every controller against every fault",
+        ),
     )
     _controller_flags(suite, policy=False)
     _scenario_flags(suite, terrain=False, seed_help="seed of each cell's first episode")
@@ -264,6 +270,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="instead: every controller against every named fault (suspension.evaluation.faults_suite.FAULTS); "
         "exit 1 if an episode raised or a command was not finite",
+    )
+    suite.add_argument(
+        "--no-monitor",
+        action="store_true",
+        help="with --faults: the active controllers without fault detection and safe behaviour (for comparison)",
     )
     suite.add_argument(
         "--protocol",
@@ -704,11 +715,19 @@ def _faults_suite(args: argparse.Namespace) -> int:
     bar = Progress(len(planned) * len(controllers) * args.seeds, not args.no_progress)
     try:
         cells = fs.run_faults_suite(
-            scenario, controllers, args.seeds, protocols=protocols, jobs_n=args.jobs, on_result=bar.result
+            scenario,
+            controllers,
+            args.seeds,
+            protocols=protocols,
+            jobs_n=args.jobs,
+            on_result=bar.result,
+            monitor=not args.no_monitor,
         )
     finally:
         bar.close()
     text = fs.markdown(cells)
+    if args.no_monitor:
+        text = "Controllers without fault detection or safe behaviour (--no-monitor).\n\n" + text
     if args.out is not None:
         write_files(args.out, {"faults.md": text + "\n", "faults.png": fs.plot_png(cells)})
     print(text)

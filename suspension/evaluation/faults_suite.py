@@ -150,10 +150,16 @@ def run_faults_suite(
     faults: Sequence[str] = FAULTS,
     jobs_n: int = 1,
     on_result: Callable[[JobResult], None] | None = None,
+    monitor: bool = True,
 ) -> list[FaultCell]:
-    """Run every controller against every fault on every protocol."""
+    """Run every controller against every fault on every protocol.
+
+    ``monitor=False`` builds the active controllers without fault detection and safe behaviour
+    (``--no-monitor``), to measure what those change.
+    """
     cells_plan = [(p, f, s, c) for p, f, s in plan(base, protocols, faults) for c in controllers]
-    jobs = [Job(c, s, s.seed + k) for _, _, s, c in cells_plan for k in range(seeds)]
+    opts = () if monitor else (("monitor", False),)
+    jobs = [Job(c, s, s.seed + k, opts if c != "passive" else ()) for _, _, s, c in cells_plan for k in range(seeds)]
     results = run_jobs(jobs, jobs_n=jobs_n, on_result=on_result, worker=fault_job)
     cells = []
     for n, (p, f, _, c) in enumerate(cells_plan):
