@@ -247,7 +247,9 @@ def plot_png(cells: Sequence[FaultCell], faults: Sequence[str] = FAULTS) -> byte
     import matplotlib.pyplot as plt
 
     protos = list(dict.fromkeys(c.protocol for c in cells))
-    fig, axes = plt.subplots(len(protos), 1, figsize=(11, 4.8 * len(protos)), squeeze=False)
+    # Matplotlib's tab10 without its red: red marks failure.
+    cycle = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
+    fig, axes = plt.subplots(len(protos), 1, figsize=(13, 5.2 * len(protos)), squeeze=False)
     for ax, p in zip(axes[:, 0], protos, strict=True):
         run = [f for f in faults if any(c.protocol == p and c.fault == f for c in cells)]
         ctrls = list(dict.fromkeys(c.controller for c in cells if c.protocol == p))
@@ -256,7 +258,7 @@ def plot_png(cells: Sequence[FaultCell], faults: Sequence[str] = FAULTS) -> byte
             xs = np.arange(len(run)) + (j - (len(ctrls) - 1) / 2) * width
             row = [next(c for c in cells if (c.protocol, c.fault, c.controller) == (p, f, k)) for f in run]
             heights = [c.peak_pitch if c.crossed else 0.0 for c in row]
-            ax.bar(xs, heights, width, label=k)
+            ax.bar(xs, heights, width, label=k, color=cycle[j % len(cycle)])
             for x, c in zip(xs, row, strict=True):
                 if c.crossed < c.episodes:
                     ax.plot([x], [max(c.peak_pitch, 0.0) if c.crossed else 0.5], "x", color="red", ms=10, mew=2.2)
@@ -264,7 +266,8 @@ def plot_png(cells: Sequence[FaultCell], faults: Sequence[str] = FAULTS) -> byte
                         f"{c.crossed}/{c.episodes}", (x, 1.0), ha="center", fontsize=7, color="red", rotation=90
                     )
         ax.axhline(20.0, color="0.3", ls=":", lw=1.0, label="paper's 20 deg limit")
-        ax.set_xticks(np.arange(len(run)), [f.replace("@", "\n@") for f in run], fontsize=8)
+        labels = [f.replace(":", "\n", 1).replace("@", "\n@").replace(",", "\n") for f in run]
+        ax.set_xticks(np.arange(len(run)), labels, fontsize=8)
         ax.set_ylabel("peak pitch over crossing episodes (deg)")
         ax.set_title(
             f"Controllers against faults: protocol {p} ({PROTOCOLS[p].caption}); red x: not every seed crossed"
