@@ -271,7 +271,7 @@ def test_monitor_flags_a_link_that_does_not_follow_and_holds_it():
         mon.observe(_obs(t=t, link_angles=np.array([0.0, 0.3, 0.0, 0.0])))
         out = mon.command(cmd, _obs(t=t))
         t += 0.02
-    assert [w for _, w in mon.events] == ["rear_left link"]
+    assert [w for _, w in mon.events] == ["rear_left link stuck"]
     assert 0.3 <= mon.events[0][0] <= 0.4  # 10 deg for 0.3 s, after the modelled lag
     assert out[0] == 0.0 and out[1] == 0.3
 
@@ -283,10 +283,23 @@ def test_no_false_alarm_on_a_fault_free_training_run(name):
     assert ctrl.monitor.events == []
 
 
+def test_a_moving_link_is_reported_but_not_held():
+    mon = FaultMonitor()
+    cmd = np.zeros(4)
+    t = 0.0
+    for n in range(40):
+        # Link 0 swings away from its command (0) by 0.5 deg per step, like a limp link.
+        mon.observe(_obs(t=t, link_angles=np.array([0.2 + 0.009 * n, 0.0, 0.0, 0.0])))
+        out = mon.command(cmd, _obs(t=t))
+        t += 0.02
+    assert [w for _, w in mon.events] == ["rear_left link not following"]
+    assert mon.held == {} and out[0] == 0.0
+
+
 def test_pid_detects_a_limp_rear_servo_and_crosses():
     ctrl = make("pid")
     ep = run_episode(ctrl, with_faults(Scenario(), "servo-limp:rear_left@-0.3"), 1000)
-    assert ep.metrics["detected"].startswith("rear_left link at")
+    assert ep.metrics["detected"].startswith("rear_left link not following at")
     assert ep.metrics["outcome"] in ("crossed", "stalled", "flipped", "overturned", "timeout")
 
 

@@ -28,10 +28,14 @@ last stale or implausible observation.
 
 Safe behaviour (the same for every controller that uses the monitor):
 
-* a flagged link is held at the angle measured when it was flagged: its
-  command stays there (a limp link is not driven if it recovers, a stuck one
-  is not fought, and a biased encoder cannot run the link away: commanding the
-  measured angle each step would move a biased link by its bias every step);
+* a flagged link that barely moved while it was not following (under
+  ``stuck_motion_deg``, 3 deg, over the persistence window) is *stuck*: it is
+  held at the angle measured when it was flagged, so its command stays there
+  (the servo is not fought, and the MPC plans around it). A flagged link that
+  moved (a limp servo swinging with the chain, or a biased encoder tracking
+  its command with an offset) is reported as *not following* and commanded
+  as before: the suite measured that holding such a link costs more than it
+  saves (``suspension-eval suite --faults`` against ``--no-monitor``);
 * while the IMU is untrusted, attitude feedback is frozen (each controller's
   docstring says how);
 * a non-finite command is never returned: the last finite one (initially the
@@ -70,6 +74,8 @@ class MonitorSettings:
     """Estimated pitch or roll rate beyond which the IMU is implausible, rad/s."""
     imu_holdoff: float = 0.5
     """The IMU stays untrusted this long after its last stale or implausible observation, s."""
+    stuck_motion_deg: float = 3.0
+    """A flagged link that moved less than this over its persistence window is stuck (held), deg."""
     enabled: bool = True
     """Detect and degrade; ``False`` (``--no-monitor``, for comparison): detect nothing, keep only the
     guard against non-finite commands."""
@@ -80,6 +86,7 @@ class MonitorSettings:
         check_range("servo_tau", self.servo_tau, 0.0, 1.0, unit="s")
         check_range("rate_limit", self.rate_limit, 0.1, 50.0, unit="rad/s")
         check_range("imu_holdoff", self.imu_holdoff, 0.0, 10.0, unit="s")
+        check_range("stuck_motion_deg", self.stuck_motion_deg, 0.0, 37.0, unit="deg")
 
 
 @dataclass
@@ -104,6 +111,8 @@ class FaultMonitor:
         self._expected: Array | None = None
         self._last_cmd: Array | None = None
         self._over = np.zeros(4)
+        self._run_start = np.zeros(4)
+        self._flagged = False
         self._distrust_until = -math.inf
         self._imu_flagged = ""
         self._last_finite = np.zeros(4)
@@ -123,12 +132,20 @@ class FaultMonitor:
                 self._expected = np.where(np.isfinite(self._expected), self._expected, links)
             residual = np.abs(links - self._expected)
             bad = ~np.isfinite(residual) | (residual > self._threshold)
+            starting = bad & (self._over == 0.0)
+            self._run_start = np.where(starting, links, self._run_start)
             self._over = np.where(bad, self._over + obs.dt, 0.0)
             for i in np.flatnonzero(self._over >= s.persistence - 1e-9).tolist():
-                if not self.held:
-                    angle = float(links[i]) if math.isfinite(float(links[i])) else 0.0
+                if self._flagged:
+                    break  # one link fault at a time (see the module docstring)
+                self._flagged = True
+                angle = float(links[i]) if math.isfinite(float(links[i])) else 0.0
+                moved = abs(angle - float(self._run_start[i]))
+                if moved < math.radians(s.stuck_motion_deg):
                     self.held[i] = angle
-                    self.events.append((obs.t, f"{LINKS[i]} link"))
+                    self.events.append((obs.t, f"{LINKS[i]} link stuck"))
+                else:
+                    self.events.append((obs.t, f"{LINKS[i]} link not following"))
         stale = obs.imu_age > 0.0
         rates = (obs.pitch_rate, obs.roll_rate, obs.pitch, obs.roll)
         implausible = not all(map(math.isfinite, rates)) or max(abs(obs.pitch_rate), abs(obs.roll_rate)) > s.rate_limit

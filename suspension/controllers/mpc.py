@@ -48,10 +48,11 @@ vectors are updated and the shifted solution warm-starts it, under
 selected by name instead.
 
 Faults (:mod:`suspension.controllers.monitor`). The MPC watches its links'
-tracking and the IMU's health. A link that does not follow its command is
-held at the angle measured when it was flagged, and pinned there in the QP
-(its box bounds collapse to that angle at every stage, so the plan moves the
-other three links knowing it will not move). While the IMU is stale or
+tracking and the IMU's health. A link found stuck is held at the angle
+measured when it was flagged, and pinned there in the QP (its box bounds
+collapse to that angle at every stage, so the plan moves the other three
+links knowing it will not move); one that does not follow but moves (limp, or
+a biased encoder) is reported and planned for as before. While the IMU is stale or
 implausible, the attitude feedback is dropped (``b = 0``: the plan runs on the
 kinematic model alone) and the last trusted pitch and roll stand in for the
 estimate in the preview. A solver failure falls back on the shifted previous

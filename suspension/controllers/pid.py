@@ -30,9 +30,10 @@ the command it feeds is unsaturated (or the error drives it back), and it is
 clamped to ``integral_limit``.
 
 Faults (:mod:`suspension.controllers.monitor`). The PID watches its links'
-tracking and the IMU's health. A link that does not follow its command is
-held at the angle measured when it was flagged (the other three keep the law
-above, which does not read the encoders). While the IMU is stale or
+tracking and the IMU's health. A link found stuck is held at the angle
+measured when it was flagged; one that does not follow but moves (limp, or a
+biased encoder) is reported and commanded as before (the law above does not
+read the encoders). While the IMU is stale or
 implausible, the feedback is frozen: ``v_p`` and ``v_r`` keep their last
 trusted values and the integrators and rate filters stop; the feedforward
 schedule goes on. A non-finite command is never returned.
