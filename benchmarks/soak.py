@@ -119,7 +119,8 @@ def main() -> int:
     peak = (max(s[0] for s in samples[args.warmup :]), max(s[1] for s in samples[args.warmup :]))
     ok = True
     print()
-    print(f"soak: {len(samples)} episodes on {args.jobs} process(es) in {wall:.0f} s; outcomes {outcomes}")
+    where = "this process" if args.jobs == 1 else f"{args.jobs} workers (summed with this process)"
+    print(f"soak: {len(samples)} episodes on {where} in {wall:.0f} s; outcomes {outcomes}")
     print()
     print(f"| quantity | after {args.warmup} episodes | end | growth | peak after warm-up | target |")
     print("|---|---|---|---|---|---|")
