@@ -21,9 +21,9 @@ Faults (:mod:`suspension.controllers.monitor`). The adapter watches the links'
 tracking and the IMU's health for the policy, which cannot. A link found
 stuck is held at the angle measured when it was flagged, and the policy is
 shown that angle for its encoder; one that does not follow but moves (limp,
-or a biased encoder) is reported and left to the policy. While the IMU is stale or implausible, the policy is shown the last
-trusted pitch and roll. A non-finite action is never passed on: the last
-finite command is held.
+or a biased encoder) is reported and left to the policy. While the IMU is
+stale or implausible, the policy is shown the last trusted pitch and roll. A
+non-finite action is never passed on: the last finite command is held.
 """
 
 from __future__ import annotations
