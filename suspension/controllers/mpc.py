@@ -56,6 +56,17 @@ vectors are updated and the shifted solution warm-starts it, under an
 iteration cap (``time_limit`` is 0, no wall-clock cap, by default: reruns are
 bit for bit). Any solver that qpsolvers offers can be
 selected by name instead.
+
+Faults (:mod:`suspension.controllers.monitor`). The MPC watches its links'
+tracking and the IMU's health. A link found stuck is held at the angle
+measured when it was flagged, and pinned there in the QP (its box bounds
+collapse to that angle at every stage, so the plan moves the other three
+links knowing it will not move); one that does not follow but moves (limp, or
+a biased encoder) is reported and planned for as before. While the IMU is stale or
+implausible, the attitude feedback is dropped (``b = 0``: the plan runs on the
+kinematic model alone) and the last trusted pitch and roll stand in for the
+estimate in the preview. A solver failure falls back on the shifted previous
+plan; a non-finite command is never returned.
 """
 
 from __future__ import annotations
@@ -73,6 +84,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from suspension.controllers.monitor import FaultMonitor, MonitorSettings
 from suspension.settings import check_choice, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT, FiveBar, casadi_pose, shipped_fivebar, shipped_track_half
 from suspension.sim.posture import shipped_posture_plan
@@ -87,6 +99,7 @@ QP_SOLVERS = ("osqp", "clarabel", "daqp", "quadprog", "proxqp", "piqp", "highs",
 TERMINALS = ("dare", "none")
 REFERENCES = ("plan", "rest", "schedule")
 _SIDES = (("left", 2, 0), ("right", 3, 1))  # side, index of its front link, of its rear link
+_PARTNER = {0: 2, 2: 0, 1: 3, 3: 1}  # the other link of each link's five-bar
 
 
 @dataclass(frozen=True)
@@ -636,6 +649,7 @@ class MPCController:
 
             self._schedule = PIDController()
         self.solve_times: list[float] = []
+        self.monitor = FaultMonitor()
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -652,6 +666,8 @@ class MPCController:
         self._xi_shift = np.zeros(6)
         self._eval: Any = None
         self._U = np.zeros((0, 4))
+        self.monitor.reset()
+        self._trusted: tuple[float, float] | None = None
 
     @property
     def _dt(self) -> float:
@@ -679,6 +695,8 @@ class MPCController:
         # The mismatch is mostly a support the model does not see (a wheel off its surface), which the
         # plan removes; so it fades along the horizon instead of being assumed constant.
         fade = np.exp(-k * self._dt / s.bias_decay) if s.bias_decay > 0.0 else np.zeros(N)
+        if not self.monitor.imu_trusted:
+            fade = np.zeros(N)  # no attitude feedback from an untrusted IMU
         self._lam = o[:, 50:56].copy()
         offs = o[:, 48:50]
         return Stages(
@@ -793,16 +811,52 @@ class MPCController:
         qp = self.qp
         s = self.settings
         N = s.horizon
+        mon = self.monitor
+        mon.observe(obs)
+        obs = mon.clean(obs)
+        if mon.imu_trusted:
+            self._trusted = (obs.pitch, obs.roll)
+        else:
+            pitch, roll = self._trusted if self._trusted is not None else (0.0, 0.0)
+            obs = dataclasses.replace(obs, pitch=pitch, roll=roll, pitch_rate=0.0, roll_rate=0.0)
         if not self._started:
             self._last = np.asarray(obs.link_angles, float).copy()
             self._started = True
         u0 = self._last
+        for i, angle in mon.held.items():
+            u0[i] = angle
         if self._plan is None:
             u_lin = np.repeat(u0[None], N, axis=0)
             warm = None
         else:
             u_lin = np.vstack([self._plan[1:], self._plan[-1:]])
             warm = u_lin.reshape(-1)
+        for i, angle in mon.held.items():
+            u_lin[:, i] = angle
+            # Linearise the held link's side about where it is: a pair the chain has reached.
+            other = _PARTNER[i]
+            u_lin[:, other] = np.asarray(obs.link_angles, float)[other]
+        try:
+            plan = self._solve(obs, qp, u0, u_lin, warm)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
+            # A model the faulted chain has left (e.g. a held link outside the kinematics' reach):
+            # hold the last command rather than raise.
+            mon.events.append((obs.t, f"mpc model failure ({type(exc).__name__})"))
+            self.fallbacks += 1
+            plan = np.repeat(u0[None], N, axis=0)
+        self.last_solution = plan.copy()
+        cmd = mon.command(self._project(plan[0], u0), obs)
+        plan = plan.copy()
+        plan[0] = cmd
+        self._plan = plan
+        self._last = cmd
+        return cmd.copy()
+
+    def _solve(self, obs: Observation, qp: QP, u0: Array, u_lin: Array, warm: Array | None) -> Array:
+        """The plan (N, 4): the QP's solution about ``u_lin``, or ``u_lin`` when the solver fails."""
+        s = self.settings
+        N = s.horizon
+        mon = self.monitor
         self._xi_shift = self._progress(obs)
         st = self.stages(obs, u_lin)
         P_term = None
@@ -816,21 +870,18 @@ class MPCController:
             )
             P_term = lqr_terminal(Q, s.r_rate)
         vals = qp.build(st, u0, self.reference(obs), P_term)
+        if mon.held:
+            lo, hi = vals[3], vals[4]
+            for i, angle in mon.held.items():
+                lo[i : 4 * N : 4] = angle  # the box rows of link i at every stage
+                hi[i : 4 * N : 4] = angle
         sol, dt = qp.solve(vals, warm)
         self.solve_times.append(dt)
         self.last_stages = st
-        if sol is None:
+        if sol is None or not np.all(np.isfinite(sol)):
             self.fallbacks += 1
-            plan = u_lin
-        else:
-            plan = sol.reshape(N, 4)
-        self.last_solution = plan.copy()
-        cmd = self._project(plan[0], u0)
-        plan = plan.copy()
-        plan[0] = cmd
-        self._plan = plan
-        self._last = cmd
-        return cmd.copy()
+            return u_lin
+        return np.asarray(sol.reshape(N, 4))
 
     def _project(self, u: Array, u0: Array) -> Array:
         """Enforce the hard limits on the first move exactly (a capped solve may be slightly off)."""
@@ -855,8 +906,13 @@ class MPCController:
         return cmd
 
 
-def make_mpc(config: str | Path | None = None, settings: MPCSettings | None = None, **overrides: Any) -> MPCController:
-    """Build the MPC from ``settings``, a YAML ``config`` path or the shipped one, with field ``overrides``."""
+def make_mpc(
+    config: str | Path | None = None, settings: MPCSettings | None = None, monitor: bool = True, **overrides: Any
+) -> MPCController:
+    """Build the MPC from ``settings``, a YAML ``config`` path or the shipped one, with field ``overrides``.
+
+    ``monitor=False`` turns fault detection and the safe behaviour off (for comparison).
+    """
     import dataclasses
 
     if settings is None:
@@ -869,7 +925,10 @@ def make_mpc(config: str | Path | None = None, settings: MPCSettings | None = No
         if unknown:
             raise TypeError(f"unknown MPC option(s): {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
         settings = dataclasses.replace(settings, **overrides)
-    return MPCController(settings=settings)
+    ctrl = MPCController(settings=settings)
+    if not monitor:
+        ctrl.monitor = FaultMonitor(MonitorSettings(enabled=False))
+    return ctrl
 
 
 __all__ = [

@@ -211,6 +211,7 @@ def settings_lines(scenario: Scenario, episodes: int, protocol: Protocol | None 
         f"limit {p.wheel_torque_limit:g} N m; control {p.control_hz:g} Hz, IMU {p.imu_hz:g} Hz",
         *scenario.world_lines(),
         *(protocol.lines() if drawn and protocol is not None else []),
+        *([f"faults: {'; '.join(f.spec() for f in scenario.faults)}"] if scenario.faults else []),
     ]
 
 

@@ -19,6 +19,7 @@ from suspension.estimation.base import Estimate, Estimator, euler_rates, update_
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, make_estimator
 from suspension.estimation.imu import ImuMount, ImuNoise
 from suspension.sim.rover import RoverSim
+from suspension.task.faults import Fault, FaultSchedule, scan_blackout
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
 from suspension.task.perception import TerrainPerception
 from suspension.types import Array
@@ -36,6 +37,7 @@ class ClosedLoop:
         *,
         imu_noise: str = "ideal",
         estimator: str = DEFAULT_ESTIMATOR,
+        faults: tuple[Fault, ...] = (),
         perception: str = "ideal",
         imu_mount_deg: tuple[float, float] = (0.0, 0.0),
     ) -> None:
@@ -45,6 +47,7 @@ class ClosedLoop:
             sim: The rover simulation.
             imu_noise: IMU noise preset name.
             estimator: Estimator name.
+            faults: Faults to inject (:mod:`suspension.task.faults`).
             perception: Terrain-perception preset (:data:`suspension.task.perception.PRESETS`):
                 ``ideal`` hands over the map's exact distance and height, as the paper did.
             imu_mount_deg: The IMU mount's (pitch, roll) misalignment, deg: the readings are
@@ -64,6 +67,9 @@ class ClosedLoop:
         self.speed = 0.7
         self.estimate = self.truth()
         self.last_imu = np.zeros((sim.physics.imu_per_control, 6))
+        self.faults = tuple(faults)
+        self.schedule = FaultSchedule(self.faults, sim) if self.faults else None
+        self.imu_age = 0.0
 
     def reset(self, *, seed: int | None = None, speed: float = 0.7) -> Observation:
         """Reset the sim, the noise realisation and the estimator."""
@@ -75,6 +81,10 @@ class ClosedLoop:
         clean = self.mount.rotate(self.sim.imu()[None, :])
         self.last_imu = self.noise.corrupt(clean)
         self.estimate = update_many(self.estimator, self.last_imu, self._dt_imu)
+        self.imu_age = 0.0
+        if self.schedule is not None:
+            self.schedule.reset()
+            self._update_faults()
         # Its own stream: the same seed must not give the IMU and the scan the same random draws.
         scan_seed = None if seed is None else int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
         self.perception.reset(seed=scan_seed)
@@ -83,9 +93,28 @@ class ClosedLoop:
 
     def step(self, targets: Array | None) -> Observation:
         """Apply ``targets`` for one control period and return the next observation."""
-        self.sense(self.sim.step(targets, self.speed).imu)
+        if self.schedule is None:
+            self.sense(self.sim.step(targets, self.speed).imu)
+            self._perceive(self.control_dt)
+            return self.observation()
+        self._update_faults()
+        clean = self.schedule.imu_spike(self.sim.step(targets, self.speed).imu)
+        if self.schedule.imu_dropped:
+            self.noise.corrupt(clean)  # drawn and lost: after the dropout the noise is the fault-free one
+            self.imu_age += self.control_dt
+        else:
+            self.sense(clean)
+            self.imu_age = 0.0
         self._perceive(self.control_dt)
         return self.observation()
+
+    def _update_faults(self) -> None:
+        """Fire the fault triggers reached now (from ground truth) and apply the servo and scan faults."""
+        assert self.schedule is not None
+        faces = self.sim.faces()
+        front = max(self.sim.wheel_positions()[[0, 3], 0].tolist())
+        self.schedule.update(self.sim.time, front - faces[0].x if faces else None)
+        scan_blackout(self.perception, self.schedule.scan_dropped)
 
     def _perceive(self, dt: float) -> None:
         """Advance the terrain perception by ``dt`` (exact perception is read on demand instead)."""
@@ -124,6 +153,9 @@ class ClosedLoop:
     def observation(self) -> Observation:
         """What a controller sees now: the estimate, the terrain ahead and the encoders."""
         est = self.estimate
+        links = self.sim.link_angles()
+        if self.schedule is not None:
+            links = links + self.schedule.encoder_offset
         # Exact perception reads the map now (so a restored or replayed state is seen at once).
         distance, height = self.terrain_truth() if self.perception.spec.exact else self.terrain_estimate
         return Observation(
@@ -134,10 +166,11 @@ class ClosedLoop:
             roll_rate=est.roll_rate,
             distance=distance,
             obstacle_height=height,
-            link_angles=self.sim.link_angles(),
+            link_angles=links,
             link_rates=self.sim.link_rates(),
             speed=self.speed,
             dt=self.control_dt,
+            imu_age=self.imu_age,
         )
 
 
@@ -165,4 +198,5 @@ def build_loop(scenario: Scenario, actuation: str, seed: int | None = None) -> C
         estimator=scenario.estimator,
         perception=scenario.perception,
         imu_mount_deg=scenario.imu_mount_deg,
+        faults=scenario.faults,
     )

@@ -41,6 +41,7 @@ from suspension.sim.terrain import (
     STEP_HEIGHT_RANGE,
     Terrain,
 )
+from suspension.task.faults import LINK_KINDS, Fault, as_faults
 from suspension.task.perception import PRESETS as PERCEPTION_PRESETS
 from suspension.task.rules import PAPER_STEPS
 from suspension.task.terrains import get as terrain_entry
@@ -91,6 +92,8 @@ class Scenario:
     """Per-link multiplier on the link servos' P/I/D gains, paper order (rear left/right, front left/right)."""
     imu_mount_deg: tuple[float, float] = (0.0, 0.0)
     """The IMU mount's (pitch, roll) misalignment, deg: readings are rotated by it before the noise."""
+    faults: tuple[Fault, ...] = ()
+    """Faults injected into the closed loop (:mod:`suspension.task.faults`); none by default."""
 
     def __post_init__(self) -> None:
         terrain_entry(self.terrain)
@@ -127,6 +130,18 @@ class Scenario:
         check_range("imu mount roll", self.imu_mount_deg[1], *IMU_MOUNT_RANGE, unit="deg")
         # Validates friction and spring rate with the plant's own ranges.
         self.plant()
+        if self.faults:
+            self._check_faults()
+
+    def _check_faults(self) -> None:
+        # A JSON scenario gives its faults as mappings: make them faults (the field stays a hashable tuple).
+        object.__setattr__(self, "faults", as_faults(self.faults))
+        if self.rover != "fivebar" and any(f.kind in LINK_KINDS for f in self.faults):
+            raise SettingsError(f"the {self.rover} rover has no control links: link faults need the fivebar rover")
+        if any(f.trigger == "distance" for f in self.faults) and not self.build_terrain().faces(front_axle_x()):
+            raise SettingsError(
+                f"the {self.terrain} terrain has no face: give fault triggers as a time (t=SECONDS)"
+            )
 
     def plant(self) -> PhysicsSettings:
         """The effective plant settings."""
