@@ -34,6 +34,7 @@ import numpy as np
 from suspension.evaluation.parallel import Job, JobResult, run_job_episode, run_jobs
 from suspension.evaluation.sweep import failure_counts
 from suspension.task.faults import parse_fault
+from suspension.task.protocol import load as load_protocol
 from suspension.task.scenario import Scenario
 
 FAULTS: tuple[str, ...] = (
@@ -62,6 +63,8 @@ class Protocol:
     """A few words for the table."""
     scenario: Callable[[Scenario], Scenario]
     """The protocol's scenario from the base scenario (the CLI's speed, noise, seed...)."""
+    world: Callable[[Scenario, int], Scenario] | None = None
+    """Each episode's world from that scenario and its seed (a task protocol's ``world``; ``None``: the same)."""
 
 
 PROTOCOLS: dict[str, Protocol] = {}
@@ -75,8 +78,18 @@ def register_protocol(protocol: Protocol) -> None:
     PROTOCOLS[protocol.name] = protocol
 
 
+def _step(base: Scenario) -> Scenario:
+    return dataclasses.replace(base, terrain="step", step_height=0.32)
+
+
+register_protocol(Protocol("paper", "32 cm step", _step))
 register_protocol(
-    Protocol("paper", "32 cm step", lambda base: dataclasses.replace(base, terrain="step", step_height=0.32))
+    Protocol(
+        "field",
+        "32 cm step, each seed's world drawn by the field protocol (lidar)",
+        lambda base: dataclasses.replace(_step(base), perception=load_protocol("field").perception),
+        lambda scen, seed: load_protocol("field").world(scen, seed),
+    )
 )
 
 
@@ -159,7 +172,15 @@ def run_faults_suite(
     """
     cells_plan = [(p, f, s, c) for p, f, s in plan(base, protocols, faults) for c in controllers]
     opts = () if monitor else (("monitor", False),)
-    jobs = [Job(c, s, s.seed + k, opts if c != "passive" else ()) for _, _, s, c in cells_plan for k in range(seeds)]
+    def world(p: str, s: Scenario, seed: int) -> Scenario:
+        w = PROTOCOLS[p].world
+        return s if w is None else w(s, seed)
+
+    jobs = [
+        Job(c, world(p, s, s.seed + k), s.seed + k, opts if c != "passive" else ())
+        for p, _, s, c in cells_plan
+        for k in range(seeds)
+    ]
     results = run_jobs(jobs, jobs_n=jobs_n, on_result=on_result, worker=fault_job)
     cells = []
     for n, (p, f, _, c) in enumerate(cells_plan):
