@@ -904,11 +904,21 @@ def _view(args: argparse.Namespace) -> int:
             # Real time: wait until the wall clock catches up with the simulation.
             lag = sim.time / args.realtime - (time.perf_counter() - start)
             time.sleep(max(0.0, min(lag, 0.05)) if not outcome else 0.05)
+        viewer.close()
+        # The viewer renders on its own thread: let it finish before the model and data it reads go away.
+        deadline = time.perf_counter() + 5.0
+        while viewer.is_running() and time.perf_counter() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)
     return 0
 
 
 # ----------------------------------------------------------------------------- entry point
 def _with_default_subcommand(argv: list[str]) -> list[str]:
+    for token in argv:
+        # argparse drops a bare "--" value and keeps the default: refuse it rather than run on a guess.
+        if token.startswith("--") and token.endswith("=--"):
+            raise CliError(f"{token}: '--' is not a value for {token.split('=', 1)[0]}")
     if argv and argv[0] in (*SUBCOMMANDS, "-h", "--help"):
         return argv
     # A run invocation: the former single parser's mode flags are subcommands now.

@@ -13,7 +13,9 @@ and the controllers, environments and harness above:
 * :mod:`~suspension.task.protocol`: protocols (``paper``, ``field``: YAML files in ``protocols/``), the
   world each episode seed draws from stated ranges;
 * :mod:`~suspension.task.perception`: terrain perception from a simulated scan line and wheel odometry
-  (presets `ideal`, `lidar`, `stereo`; not yet wired into the closed loop, which uses `ideal` values).
+  (presets `ideal`, `lidar`, `stereo`; ``Scenario.perception``);
+* :mod:`~suspension.task.protocol`: the protocols (``paper``, ``field``) that draw each seed's world;
+* :mod:`~suspension.task.faults`: named faults injected into the closed loop.
 
 Imports run one way: :mod:`suspension.sim` and :mod:`suspension.estimation` ->
 :mod:`suspension.task` -> :mod:`suspension.controllers` -> envs, evaluation, training.
