@@ -40,7 +40,7 @@ def _mpc(config: str | None = None, **kwargs: Any) -> Controller:
     return make_mpc(config, **kwargs)
 
 
-register("mpc", _mpc, "linearised MPC on pitch and roll with a terrain preview, OSQP QP (or any qpsolvers solver)")
+register("mpc", _mpc, "MPC on pitch and roll (CasADi model, terrain preview, its own posture plan), OSQP QP")
 
 
 def _sac(policy: str | None = None, **kwargs: Any) -> Controller:
