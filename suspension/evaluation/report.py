@@ -229,10 +229,7 @@ def format_table(
     lines = ["  ".join(c.ljust(w) for c, w in zip(header, widths, strict=True)).rstrip()]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
-    n = len(results[0].episodes) if results else 0
-    notes = [figures_note(), *floor_note(floor_deg, protocol), *failure_lines(results)]
-    body = [*notes, *statistics_lines(results, protocol=protocol), *settings_lines(scenario, n, protocol)]
-    return "\n".join([*lines, "", *body])
+    return "\n".join([*lines, "", *_captions(results, scenario, floor_deg, protocol, markdown=False)])
 
 
 def format_markdown(
@@ -247,11 +244,24 @@ def format_markdown(
     header, rows = table_rows(results, floor_deg, wide=wide)
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join([*lines, "", *_captions(results, scenario, floor_deg, protocol, markdown=True)])
+
+
+def _captions(
+    results: Sequence[ControllerResult],
+    scenario: Scenario,
+    floor_deg: float | None,
+    protocol: Protocol | None,
+    *,
+    markdown: bool,
+) -> list[str]:
+    """What a table's figures are over, its failures, statistics and settings (markdown: as a list)."""
     n = len(results[0].episodes) if results else 0
+    bullet = "- " if markdown else ""
     notes = [figures_note(), *floor_note(floor_deg, protocol), *failure_lines(results)]
-    stats_md = statistics_lines(results, markdown=True, protocol=protocol)
-    captions = [f"- {s}" for s in settings_lines(scenario, n, protocol)]
-    return "\n".join([*lines, "", *(f"- {s}" for s in notes), *stats_md, *captions])
+    settings = settings_lines(scenario, n, protocol)
+    stats = statistics_lines(results, markdown=markdown, protocol=protocol)
+    return [*(bullet + x for x in notes), *stats, *(bullet + x for x in settings)]
 
 
 def _clean(x: Any) -> Any:
