@@ -175,6 +175,12 @@ def _protocol_flag(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _table_flags(p: argparse.ArgumentParser) -> None:
+    """``baseline check|update``: which protocol's table, and where it is."""
+    p.add_argument("--protocol", default="paper", choices=protocol_names(), help="whose table")
+    p.add_argument("--file", type=_path, default=None, metavar="FILE", help="the table (default: the protocol's own)")
+
+
 def _progress_flag(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -302,7 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
     base = sub.add_parser(
         "baseline",
         help="the regression table of peak pitch: check or update",
-        description="Rerun the committed regression table (per controller and step height, seeds 0..2) and compare.",
+        description="Rerun the committed regression table of a protocol (paper: three heights x seeds 0..2; "
+        "field: 0.32 m x 20 worlds) and compare.",
         formatter_class=_Formatter,
         epilog=_examples("suspension-eval baseline check", "suspension-eval baseline update"),
     )
@@ -310,19 +317,12 @@ def build_parser() -> argparse.ArgumentParser:
     check = bsub.add_parser(
         "check",
         help="rerun and exit 1 on a regression",
-        description="Exit 1 when a controller's peak pitch is worse than its baseline by more than the tolerance, "
-        "its success count changed, or a registered controller has no row.",
+        description="Exit 1 when a row's peak pitch is worse or better than its baseline by more than the row's "
+        "tolerance, its success count changed, or a registered controller has no row.",
         formatter_class=_Formatter,
         epilog=_examples("suspension-eval baseline check", "suspension-eval baseline check --controller pid"),
     )
-    check.add_argument("--protocol", default="paper", choices=protocol_names(), help="whose table")
-    check.add_argument(
-        "--file",
-        type=_path,
-        default=None,
-        metavar="FILE",
-        help="the table (default: the protocol's own)",
-    )
+    _table_flags(check)
     check.add_argument("--controller", default="all", help="a comma list of controllers to check, or all")
     _progress_flag(check)
     update = bsub.add_parser(
@@ -332,14 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
         epilog=_examples("suspension-eval baseline update", "suspension-eval baseline update --file my_table.json"),
     )
-    update.add_argument("--protocol", default="paper", choices=protocol_names(), help="whose table")
-    update.add_argument(
-        "--file",
-        type=_path,
-        default=None,
-        metavar="FILE",
-        help="the table (default: the protocol's own)",
-    )
+    _table_flags(update)
     _progress_flag(update)
     base.set_defaults(func=_baseline)
 

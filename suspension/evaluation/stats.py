@@ -60,25 +60,20 @@ def mean_interval(values: Sequence[float]) -> Interval:
         return Interval(m, m, m, len(x))
     from scipy import stats
 
-    res = stats.bootstrap(
-        (x,),
-        np.mean,
-        n_resamples=RESAMPLES,
-        confidence_level=CONFIDENCE,
-        method="BCa",
-        rng=np.random.default_rng(SEED),
-    )
-    low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    if not (math.isfinite(low) and math.isfinite(high)):  # BCa degenerate (e.g. one distinct outlier)
+    low = high = math.nan
+    # BCa first; the percentile method where BCa is degenerate (e.g. one distinct outlier).
+    for method in ("BCa", "percentile"):
         res = stats.bootstrap(
             (x,),
             np.mean,
             n_resamples=RESAMPLES,
             confidence_level=CONFIDENCE,
-            method="percentile",
+            method=method,
             rng=np.random.default_rng(SEED),
         )
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        if math.isfinite(low) and math.isfinite(high):
+            break
     return Interval(m, low, high, len(x))
 
 
