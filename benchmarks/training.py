@@ -1,27 +1,32 @@
-"""Training benchmark: env throughput, and the wall time `suspension-train --algo sac` needs.
+"""Training benchmark: env throughput, several seeds to their targets, and the shipped SAC policy.
 
 Prints a table and exits non-zero when a named target is missed:
 
 * env steps/s, single process (random actions, resets included, median of repeats): >= 1,500
-  (the shipped policy's task settings, read from ``sac_step.json``; ``env.step`` alone and the
-  cost of a reset are printed too);
-* env steps/s, vectorised (SubprocVecEnv over the cores): reported;
-* wall time of the shipped policy's own training command (read from
-  ``suspension/controllers/policies/sac_step.json``) until its periodic
-  evaluation first reaches the shipped policy's quality (every held-out height
-  crossed, worst peak pitch within QUALITY_TOLERANCE_DEG of the shipped one's): < 30 min.
+  (the shipped policy's task settings, read from ``sac_step.json``: field worlds, the residual on
+  the PID; ``env.step`` alone and the cost of a reset are printed too); vectorised: reported;
+* every seed of ``suspension-train --algo sac --seeds 0-4 --jobs 2`` (the shipped configuration;
+  or ``--run DIR``, a finished run), on the field protocol's 20 test worlds at 32 cm: success
+  >= 95 % and mean peak pitch at least 2 deg below passive's on the same worlds; wall time per
+  seed (training and test) <= 15 min;
+* the shipped SAC policy: peak pitch minus pid's on the same test worlds, the paired 95 %
+  interval reaching 0 or below; at least passive's crossings on the paper's 20 and 25 cm steps
+  and on the drop (seeds 0-2); peak roll on the paper's square 32 cm step <= 1 deg.
 
-    python benchmarks/training.py               # everything (trains: minutes)
-    python benchmarks/training.py --skip-train  # throughput only
+Every world here is a test world (seeds 0..19, or 0..2): none took part in training (train
+seeds) or in choosing a checkpoint (validation seeds); :mod:`suspension.task.splits`.
+
+    python benchmarks/training.py                      # everything (trains 5 seeds: about 30 min)
+    python benchmarks/training.py --run runs/sac       # a finished several-seed run
+    python benchmarks/training.py --skip-train         # throughput and the shipped policy
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
+import math
 import os
-import shlex
 import statistics
 import subprocess
 import sys
@@ -34,8 +39,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 
 TARGET_ENV_STEPS_PER_S = 1500.0
-TARGET_TRAIN_WALL_S = 30 * 60.0
-QUALITY_TOLERANCE_DEG = 0.5
+TARGET_SEED_WALL_S = 15 * 60.0
 META = Path(__file__).resolve().parents[1] / "suspension" / "controllers" / "policies" / "sac_step.json"
 
 
@@ -56,7 +60,7 @@ def single_env_rate(steps: int, repeats: int) -> tuple[float, float, float, floa
         env = StepTraversalEnv(**shipped_env_kwargs())
         env.reset(seed=rep)
         rng = np.random.default_rng(rep)
-        actions = rng.uniform(-1, 1, (steps, 4)).astype(np.float32)
+        actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
         t0 = time.perf_counter()
         resets, n_resets = 0.0, 0
         for a in actions:
@@ -88,6 +92,7 @@ def vec_env_rate(n_envs: int, steps: int, repeats: int) -> float:
         return gym.make(suspension.envs.ENV_ID, **kwargs)
 
     venv = SubprocVecEnv([thunk] * n_envs, start_method="forkserver")
+    shape = venv.action_space.shape
     venv.seed(0)
     venv.reset()
     rng = np.random.default_rng(0)
@@ -96,96 +101,160 @@ def vec_env_rate(n_envs: int, steps: int, repeats: int) -> float:
         for _ in range(repeats):
             t0 = time.perf_counter()
             for _ in range(steps // n_envs):
-                venv.step(rng.uniform(-1, 1, (n_envs, 4)).astype(np.float32))
+                venv.step(rng.uniform(-1, 1, (n_envs, *shape)).astype(np.float32))
             rates.append((steps // n_envs) * n_envs / (time.perf_counter() - t0))
     finally:
         venv.close()
     return statistics.median(rates)
 
 
-def time_to_quality(out: Path) -> tuple[float | None, float, dict]:
-    meta = json.loads(META.read_text())
-    shipped_worst = max(r["peak_pitch_deg"] for r in meta["evaluation"])
-    n_heights = len(meta["evaluation"])
-    cmd = shlex.split(meta["command"])
-    cmd = [sys.executable, "-m", "suspension.training.cli", *cmd[1:]]
-    cmd = [c for c in cmd]
-    if "--out" in cmd:
-        i = cmd.index("--out")
-        cmd[i + 1] = str(out)
-    else:
-        cmd += ["--out", str(out)]
+def run_seeds_command(out: Path, seeds: str, jobs: int) -> None:
+    """The several-seed command of the shipped configuration, in a subprocess (as a user runs it)."""
+    cmd = [sys.executable, "-m", "suspension.training.cli", "--algo", "sac", "--seeds", seeds, "--jobs", str(jobs)]
+    cmd += ["--out", str(out)]
     print("running:", " ".join(cmd), flush=True)
-    t0 = time.perf_counter()
     subprocess.run(cmd, check=True)
-    total = time.perf_counter() - t0
-    reached = None
-    # Evaluation times count from the start of learning: the demonstrations and cloning before it are added.
-    before = float(json.loads((out / "config.json").read_text()).get("demonstrations", {}).get("wall_s", 0.0))
-    # Evaluations while the actor is frozen score the cloned demonstrator, not the learner: skipped.
-    frozen_until = int(meta["config"]["train"].get("actor_freeze_steps", 0))
-    with (out / "evaluations.csv").open() as fh:
-        for row in csv.DictReader(fh):
-            if int(row["timesteps"]) <= frozen_until:
-                continue
-            if (
-                int(row["n_crossed"]) == n_heights
-                and float(row["worst_peak_pitch_deg"]) <= shipped_worst + QUALITY_TOLERANCE_DEG
-            ):
-                reached = before + float(row["wall_s"])
-                break
-    return reached, total, {"shipped_worst_peak_deg": shipped_worst}
+
+
+def seed_rows(summary: dict) -> list[tuple[str, str, str, bool]]:
+    """Targets 1 and 4 of every seed of a several-seed summary (``summary.json``)."""
+    rows = []
+    seeds = summary["seeds"]
+    meeting = [k for k, r in seeds.items() if r["meets_success"] and r["meets_margin"]]
+    passive = summary["references"]["passive"]["mean_peak_pitch_deg"]
+    rows.append(
+        (
+            f"seeds meeting success >= 95 % and <= passive - 2 deg ({summary['worlds']})",
+            f"{len(meeting)}/{len(seeds)}",
+            f"{len(seeds)}/{len(seeds)}",
+            len(meeting) == len(seeds),
+        )
+    )
+    for k, r in seeds.items():
+        fails = ", ".join(f"{o} {n}" for o, n in r["failures"].items()) or "no failure"
+        rows.append(
+            (
+                f"  seed {k}: crossed, mean peak pitch (passive {passive:.2f}), {fails}",
+                f"{r['crossed']}/{r['worlds']}, {r['mean_peak_pitch_deg']:.2f}",
+                "",
+                True,
+            )
+        )
+    walls = [r["wall_s"] for r in seeds.values()]
+    worst = max(walls)
+    rows.append(
+        (
+            "wall time per seed, training + test (max; 2 cores)",
+            f"{worst / 60:.1f} min",
+            f"<= {TARGET_SEED_WALL_S / 60:.0f} min",
+            worst <= TARGET_SEED_WALL_S,
+        )
+    )
+    agg = summary.get("aggregate") or {}
+    if agg:
+        i = agg["iqm_peak_pitch_deg"]
+        rows.append(
+            (
+                "rliable IQM peak pitch over seeds x worlds (crossings)",
+                f"{i['value']:.2f} [{i['interval'][0]:.2f}, {i['interval'][1]:.2f}]",
+                "",
+                True,
+            )
+        )
+    return rows
+
+
+def shipped_rows() -> list[tuple[str, str, str, bool]]:
+    """Target 2: the shipped SAC against pid and passive (test seeds only)."""
+    from suspension.controllers import make
+    from suspension.evaluation.harness import run_episode
+    from suspension.evaluation.stats import paired
+    from suspension.task.scenario import Scenario
+    from suspension.training.seeds import TestWorlds, score_controller
+
+    worlds = TestWorlds()
+    sac, pid = score_controller(make("sac"), worlds), score_controller(make("pid"), worlds)
+    d = paired(
+        "sac",
+        "pid",
+        {r["seed"]: {**r, "success": r["crossed"]} for r in sac},
+        {r["seed"]: {**r, "success": r["crossed"]} for r in pid},
+        "peak_pitch_deg",
+    ).difference
+    k = sum(r["crossed"] for r in sac)
+    rows = [
+        (
+            f"shipped sac - pid, peak pitch, {worlds.text()} (sac crossed {k}/{len(sac)})",
+            f"{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]",
+            "interval low <= 0",
+            math.isfinite(d.low) and d.low <= 0.0,
+        )
+    ]
+    cases = [("step 20 cm", Scenario(step_height=0.20)), ("step 25 cm", Scenario(step_height=0.25))]
+    cases.append(("drop", Scenario(terrain="drop")))
+    for name, scen in cases:
+        n = {
+            c: sum(bool(run_episode(make(c), scen, s).metrics["crossed"]) for s in range(3)) for c in ("sac", "passive")
+        }
+        rows.append(
+            (
+                f"shipped sac crossings on the paper {name}, seeds 0-2 (passive {n['passive']}/3)",
+                f"{n['sac']}/3",
+                f">= {n['passive']}/3",
+                n["sac"] >= n["passive"],
+            )
+        )
+    roll = max(
+        float(run_episode(make("sac"), Scenario(step_height=0.32), s).metrics["peak_roll_deg"]) for s in range(3)
+    )
+    rows.append(
+        ("shipped sac peak roll, paper 32 cm square step, seeds 0-2 (max)", f"{roll:.3f} deg", "<= 1 deg", roll <= 1.0)
+    )
+    return rows
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--skip-train", action="store_true", help="only measure env throughput")
+    p.add_argument("--skip-train", action="store_true", help="no training: throughput and the shipped policy only")
+    p.add_argument("--run", type=Path, help="a finished several-seed run directory (summary.json) instead of training")
+    p.add_argument("--seeds", default="0-4", help="seeds to train when no --run is given (default 0-4)")
+    p.add_argument("--jobs", type=int, default=2, help="seeds at once (default 2)")
+    p.add_argument("--no-shipped", action="store_true", help="skip the shipped policy's checks")
+    p.add_argument("--no-throughput", action="store_true", help="skip the env throughput rows")
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--n-envs", type=int, default=os.cpu_count() or 2)
     args = p.parse_args()
 
-    single, step_only, reset_ms, length = single_env_rate(args.steps, args.repeats)
-    vec = vec_env_rate(args.n_envs, args.steps, args.repeats)
-    rows = [
-        (
-            "env steps/s, single process (median)",
-            f"{single:,.0f}",
-            f">= {TARGET_ENV_STEPS_PER_S:,.0f}",
-            single >= TARGET_ENV_STEPS_PER_S,
-        ),
-        ("env.step calls/s alone, resets excluded (median)", f"{step_only:,.0f}", "-", True),
-        ("env.reset, ms (median; the run-up is simulated once, then restored)", f"{reset_ms:.1f}", "-", True),
-        ("random-action episode length, steps (median)", f"{length:.0f}", "-", True),
-        (f"env steps/s, {args.n_envs} subprocess envs (median)", f"{vec:,.0f}", f"ratio {vec / single:.2f}x", True),
-    ]
-    if not args.skip_train:
+    rows: list[tuple[str, str, str, bool]] = []
+    if not args.no_throughput:
+        single, step_only, reset_ms, length = single_env_rate(args.steps, args.repeats)
+        vec = vec_env_rate(args.n_envs, args.steps, args.repeats)
+        rows += [
+            (
+                "env steps/s, single process (median)",
+                f"{single:,.0f}",
+                f">= {TARGET_ENV_STEPS_PER_S:,.0f}",
+                single >= TARGET_ENV_STEPS_PER_S,
+            ),
+            ("env.step calls/s alone, resets excluded (median)", f"{step_only:,.0f}", "-", True),
+            ("env.reset, ms (median; rebuild, world and run-up)", f"{reset_ms:.1f}", "-", True),
+            ("random-action episode length, steps (median)", f"{length:.0f}", "-", True),
+            (f"env steps/s, {args.n_envs} subprocess envs (median)", f"{vec:,.0f}", f"ratio {vec / single:.2f}x", True),
+        ]
+    if args.run is not None:
+        rows += seed_rows(json.loads((args.run / "summary.json").read_text()))
+    elif not args.skip_train:
         with tempfile.TemporaryDirectory() as tmp:
-            reached, total, extra = time_to_quality(Path(tmp) / "run")
-        ok = reached is not None and reached < TARGET_TRAIN_WALL_S
-        shown = f"{reached / 60:.1f} min" if reached is not None else "never"
-        rows.append(
-            (
-                "suspension-train --algo sac: wall time to shipped quality",
-                shown,
-                f"< {TARGET_TRAIN_WALL_S / 60:.0f} min",
-                ok,
-            )
-        )
-        rows.append(("  whole training command", f"{total / 60:.1f} min", "", True))
-        rows.append(
-            (
-                "  shipped policy's worst held-out peak pitch",
-                f"{extra['shipped_worst_peak_deg']:.2f} deg",
-                f"+{QUALITY_TOLERANCE_DEG} deg tolerance",
-                True,
-            )
-        )
+            run_seeds_command(Path(tmp) / "run", args.seeds, args.jobs)
+            rows += seed_rows(json.loads((Path(tmp) / "run" / "summary.json").read_text()))
+    if not args.no_shipped:
+        rows += shipped_rows()
     width = max(len(r[0]) for r in rows)
-    print(f"{'measurement':<{width}}  {'value':>12}  {'target':<16} status")
+    print(f"{'measurement':<{width}}  {'value':>16}  {'target':<18} status")
     for name, value, target, ok in rows:
-        print(f"{name:<{width}}  {value:>12}  {target:<16} {'ok' if ok else 'MISSED'}")
-    missed = [r[0] for r in rows if not r[3]]
+        print(f"{name:<{width}}  {value:>16}  {target:<18} {'ok' if ok else 'MISSED'}")
+    missed = [r[0].strip() for r in rows if not r[3]]
     if missed:
         print("missed targets: " + "; ".join(missed), file=sys.stderr)
         return 1

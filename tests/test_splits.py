@@ -1,3 +1,5 @@
+import itertools
+
 import pytest
 
 from suspension.settings import SettingsError
@@ -6,7 +8,7 @@ from suspension.task import splits
 
 def test_ranges_are_disjoint_and_cover_the_low_seeds():
     ranges = sorted(splits.SPLITS.values(), key=lambda r: r.low)
-    for a, b in zip(ranges, ranges[1:], strict=False):
+    for a, b in itertools.pairwise(ranges):
         assert a.high <= b.low
     assert 0 in splits.TEST and 19 in splits.TEST and 1000 not in splits.TEST
     assert 1000 in splits.TRAIN and 10_000 not in splits.TRAIN and 10_000 in splits.VALIDATION

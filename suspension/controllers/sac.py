@@ -38,10 +38,10 @@ from typing import Any
 import numpy as np
 
 from suspension.controllers.monitor import FaultMonitor, MonitorSettings
+from suspension.controllers.residual import ActionHead, ActionSettings
 from suspension.task.observation import (
     NO_OBSTACLE_DISTANCE,
     Observation,
-    action_to_targets,
     observation_mode,
     observation_size,
     observation_vector,
@@ -128,6 +128,7 @@ class SacController:
         model: Any = None,
         observation: str | None = None,
         act_distance: float | None = None,
+        action: ActionSettings | None = None,
         monitor: bool = True,
     ) -> None:
         """Load the policy.
@@ -138,11 +139,12 @@ class SacController:
             observation: ``paper`` or ``full``; default: from the model's observation size.
             act_distance: Distance to the face at which the policy takes over, m;
                 default: the saved task settings, else the env's default.
+            action: The action's form and size (:mod:`suspension.controllers.residual`); default: the
+                saved task settings, else absolute link targets.
             monitor: Fault detection and the safe behaviour (``False``: off, for comparison).
         """
         # Bound once: act() runs every control step.
         self._to_input = observation_vector
-        self._to_targets = action_to_targets
 
         settings: dict[str, Any] = {}
         self.label = self.name
@@ -156,8 +158,15 @@ class SacController:
         else:
             self.policy_path = None
         self.model = model
+        if action is None:
+            saved = settings.get("action", {})
+            try:
+                action = ActionSettings(**saved) if isinstance(saved, dict) else ActionSettings()
+            except (TypeError, ValueError) as exc:
+                raise PolicyLoadError(f"policy {self.policy_path}: invalid saved action settings: {exc}") from exc
+        self.head = ActionHead(action, monitor=monitor) if action.form == "residual" else ActionHead(action)
         shape = getattr(model.observation_space, "shape", None)
-        n = int(shape[0]) if shape else -1
+        n = int(shape[0]) - action.features if shape else -1
         if observation is None:
             observation = observation_mode(n)
             if observation is None:
@@ -168,9 +177,10 @@ class SacController:
         elif observation_size(observation) != n:
             raise PolicyLoadError(f"policy {self.policy_path} takes {n} observations, not {observation!r}")
         action_shape = getattr(model.action_space, "shape", None)
-        if action_shape != (4,):
+        if action_shape != (action.size,):
             raise PolicyLoadError(
-                f"policy {self.policy_path}: action shape {action_shape} does not fit the task's four link targets"
+                f"policy {self.policy_path}: action shape {action_shape} does not fit the task's "
+                f"{action.size} actions ({action.form}{', symmetric' if action.symmetric else ''})"
             )
         self.observation = observation
         self.act_distance = float(
@@ -180,18 +190,20 @@ class SacController:
         self._trusted: tuple[float, float] = (0.0, 0.0)
 
     def reset(self, *, seed: int | None = None) -> None:
-        """Deterministic policy: only the fault monitor is reset."""
-        del seed
+        """Deterministic policy: the fault monitor and a residual's base controller are reset."""
+        self.head.reset(seed=seed)
         self.monitor.reset()
         self._trusted = (0.0, 0.0)
 
     def act(self, obs: Observation) -> Array | None:
-        """Rest pose far from the face, else the policy's deterministic action times 37 deg."""
+        """Far from the face the rest pose (or a residual's base command), else the policy's deterministic action."""
+        # The base controller sees what it would see on its own (it has its own fault monitor), every step.
+        base = self.head.observe(obs)
         mon = self.monitor
         mon.observe(obs)
         obs = mon.clean(obs)
         if obs.distance > self.act_distance or obs.distance >= NO_OBSTACLE_DISTANCE:
-            return mon.command(np.zeros(4), obs)
+            return mon.command(base, obs)
         if mon.imu_trusted:
             self._trusted = (obs.pitch, obs.roll)
         if mon.held or not mon.imu_trusted:
@@ -201,6 +213,7 @@ class SacController:
             pitch, roll = (obs.pitch, obs.roll) if mon.imu_trusted else self._trusted
             obs = dataclasses.replace(obs, pitch=pitch, roll=roll, link_angles=links)
         x = self._to_input(obs, self.observation)
-        action, _ = self.model.predict(x, deterministic=True)
+        f = self.head.features()
+        action, _ = self.model.predict(np.concatenate([x, f]) if f.size else x, deterministic=True)
         a = np.asarray(action, dtype=float)
-        return mon.command(self._to_targets(a) if np.all(np.isfinite(a)) else None, obs)
+        return mon.command(self.head.targets(a) if np.all(np.isfinite(a)) else None, obs)

@@ -79,13 +79,14 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from suspension.controllers.residual import ActionHead, ActionSettings
 from suspension.estimation.factory import DEFAULT_ESTIMATOR
 from suspension.settings import check_choice, check_range
-from suspension.sim.kinematics import LINK_LIMIT
 from suspension.sim.rover import SPEED_RANGE, SimSnapshot, SimulationError
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.sim.terrain import APPROACH_RANGE, STEP_HEIGHT_RANGE, Face
-from suspension.task import rules
+from suspension.task import protocol as protocols
+from suspension.task import rules, splits
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.observation import (
     OBS_BOUND,
@@ -177,6 +178,12 @@ class EnvSettings:
     """IMU noise preset (default: the harness scenario's)."""
     estimator: str = DEFAULT_ESTIMATOR
     """Attitude estimator name (default: the closed loop's)."""
+    protocol: str = "paper"
+    """The world each episode draws (:mod:`suspension.task.protocol`: ``paper``, ``field`` or a YAML path),
+    from the episode seed, which every reset draws from the training seeds (:data:`suspension.task.splits.TRAIN`)."""
+    action: ActionSettings = field(default_factory=ActionSettings)
+    """The action's form (absolute, or a residual on a classical controller) and size
+    (:mod:`suspension.controllers.residual`)."""
     max_steps: int = PAPER_STEPS
     """Agent steps without crossing before the episode ends with -50."""
     shaped: ShapedWeights = field(default_factory=ShapedWeights)
@@ -199,6 +206,7 @@ class EnvSettings:
         check_range("stall steps", self.stall_steps, 0, 100_000)
         # The agent needs to start on flat ground, ahead of the face.
         check_range("act distance", self.act_distance, 0.8, 50.0, unit="m")
+        protocols.load(self.protocol)  # a bad name or file is refused here, naming it
         object.__setattr__(self, "height_range", (float(lo), float(hi)))
 
 
@@ -226,12 +234,18 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         base = settings or EnvSettings()
         if isinstance(overrides.get("shaped"), dict):
             overrides["shaped"] = ShapedWeights(**overrides["shaped"])
+        if isinstance(overrides.get("action"), dict):
+            overrides["action"] = ActionSettings(**overrides["action"])
         if "height_range" in overrides:
             overrides["height_range"] = tuple(overrides["height_range"])
         self.settings = dataclasses.replace(base, **overrides) if overrides else base
-        n = observation_size(self.settings.observation)
+        act = self.settings.action
+        n = observation_size(self.settings.observation) + act.features
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n,), dtype=np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(act.size,), dtype=np.float32)
+        self.head = ActionHead(act)
+        """Maps the policy's action to link targets (a residual runs its base controller here)."""
+        self._protocol = protocols.load(self.settings.protocol)
         self._scenario = Scenario(
             approach=self.settings.approach,
             speed=self.settings.speed,
@@ -243,7 +257,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._height = float("nan")
         self._face: Face | None = None
         self._steps = 0
-        self._prev_action = np.zeros(4)
+        self._prev_action = np.zeros(act.size)
         self._x = 0.0
         self._xs: list[float] = []
         self._peak_pitch = 0.0
@@ -252,58 +266,84 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Draw a step height and a noise seed, drive up to ``act_distance``, return the first observation.
+        """Draw a step height and an episode seed, drive up to ``act_distance``, return the first observation.
+
+        The episode seed is drawn from the training seeds (:data:`suspension.task.splits.TRAIN`); it
+        fixes the protocol's world and the noise, exactly as the evaluation harness's seed does.
 
         Args:
-            seed: Seeds the env's generator (heights and noise seeds follow from it).
-            options: ``{"height": h}`` fixes this episode's step height (m).
+            seed: Seeds the env's generator (heights and episode seeds follow from it).
+            options: ``{"height": h}`` fixes this episode's step height (m); ``{"episode_seed": s}``
+                its episode seed (any non-negative integer: for tests and demonstrations).
         """
         super().reset(seed=seed)
         s = self.settings
-        if options and "height" in options:
+        options = options or {}
+        if "height" in options:
             height = float(options["height"])
             check_range("height", height, STEP_HEIGHT_RANGE[0] + 0.01, STEP_HEIGHT_RANGE[1], unit="m")
         else:
             height = float(self.np_random.uniform(*s.height_range))
-        noise_seed = int(self.np_random.integers(0, 2**31 - 1))
+        if "episode_seed" in options:
+            episode_seed = int(options["episode_seed"])
+            check_range("episode seed", episode_seed, 0, 2**31 - 1)
+        else:
+            episode_seed = int(self.np_random.integers(splits.TRAIN.low, splits.TRAIN.high))
         self._close_render()  # a new model each episode: renderers are bound to the old one
-        self._loop = loop = build_loop(dataclasses.replace(self._scenario, step_height=height), "servo")
+        base = dataclasses.replace(self._scenario, step_height=height)
+        world = self._protocol.world(base, episode_seed)
+        self._loop = loop = build_loop(world, "servo", episode_seed)
         sim = loop.sim
-        obs = loop.reset(seed=noise_seed, speed=s.speed)
+        obs = loop.reset(seed=episode_seed, speed=world.speed)
+        self.head.reset(seed=episode_seed)
         self._face = sim.faces()[0]
         self._height = height
-        if self._approach is not None:
+        # The recorded run-up is valid only where every episode's run-up is the same physics: the paper's
+        # world (nothing drawn, exact perception) with the links at rest (a residual's base moves them).
+        reusable = world is base and self.head.base is None and loop.perception.spec.exact
+        if self._approach is not None and reusable:
             # Same run-up physics as recorded; only this episode's IMU noise is new.
             sim.restore(self._approach.end)
             loop.sense(self._approach.imu)
             obs = loop.observation()
         else:
-            obs = self._drive_up(loop, obs)
+            obs = self._drive_up(loop, obs, record=reusable)
+        self.head.observe(obs)
         self._steps = 0
-        self._prev_action = np.zeros(4)
+        self._prev_action = np.zeros(s.action.size)
         self._x = float(sim.chassis_position()[0])
         self._xs = [self._x]
         self._peak_pitch = 0.0
-        return observation_vector(obs, s.observation), {"height": height, "noise_seed": noise_seed}
+        return self._input(obs), {"height": height, "episode_seed": episode_seed}
 
-    def _drive_up(self, loop: ClosedLoop, obs: Observation) -> Observation:
-        """Drive hands-off to ``act_distance``; record the run-up for later resets if the face stayed clear."""
+    def _input(self, obs: Observation) -> NDArray[np.float32]:
+        """The policy's input: the observation vector, then the action head's features (the base command)."""
+        x = observation_vector(obs, self.settings.observation)
+        f = self.head.features()
+        return np.concatenate([x, f]) if f.size else x
+
+    def _drive_up(self, loop: ClosedLoop, obs: Observation, *, record: bool) -> Observation:
+        """Drive to ``act_distance`` on the rest pose or the base command; record a reusable run-up."""
         s, sim = self.settings, loop.sim
         assert self._face is not None
-        rest = np.zeros(4)
-        record: list[NDArray[np.float64]] = []
+        samples: list[NDArray[np.float64]] = []
         clear = True
         for _ in range(MAX_APPROACH_STEPS):
             if obs.distance <= s.act_distance:
                 break
-            clean = sim.step(rest, loop.speed).imu
+            if not record:
+                obs = loop.step(self.head.observe(obs))
+                continue
+            # Recorded: the clean IMU samples are kept to be replayed through later episodes' noise.
+            clean = sim.step(self.head.observe(obs), loop.speed).imu
             loop.sense(clean)
             obs = loop.observation()
-            record.append(clean)
-            lead = float(sim.wheel_positions()[:, 0].max()) + WHEEL_RADIUS
-            clear = clear and lead < self._face.x - APPROACH_CLEARANCE
-        if s.reuse_approach and clear and record:
-            self._approach = _RunUp(end=sim.snapshot(), imu=np.concatenate(record))
+            if record:
+                samples.append(clean)
+                lead = float(sim.wheel_positions()[:, 0].max()) + WHEEL_RADIUS
+                clear = clear and lead < self._face.x - APPROACH_CLEARANCE
+        if record and s.reuse_approach and clear and samples:
+            self._approach = _RunUp(end=sim.snapshot(), imu=np.concatenate(samples))
         return obs
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -312,14 +352,15 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError("call reset() before step()")
         s = self.settings
         loop, sim = self._loop, self._loop.sim
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(4), -1.0, 1.0)
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(s.action.size), -1.0, 1.0)
         self._steps += 1
         try:
-            obs = loop.step(a * LINK_LIMIT)
+            obs = loop.step(self.head.targets(a))
         except SimulationError:
             info = self._info(0.0, (0.0,) * len(SHAPED_TERMS), "diverged")
             info["reward_paper"] = CRASH_REWARD
-            return observation_vector(loop.observation(), s.observation), CRASH_REWARD, True, False, info
+            return self._input(loop.observation()), CRASH_REWARD, True, False, info
+        self.head.observe(obs)
         truth = loop.truth()
         _, _, yaw = sim.chassis_pitch_roll_yaw()
         r_paper, outcome = paper_reward(truth.pitch, yaw, rules.crossed(sim), self._steps, s.max_steps)
@@ -330,12 +371,14 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         terms: tuple[float, ...] = (0.0,) * len(SHAPED_TERMS)
         if s.reward == "shaped":
             w = s.shaped
+            # The policy's own left/right difference (none when symmetric by construction).
+            asym = float(np.mean((a[[0, 2]] - a[[1, 3]]) ** 2)) if a.size == 4 else 0.0
             terms = (
                 -w.peak * rise,
                 -w.pitch * (math.degrees(truth.pitch) / 10.0) ** 2,
                 -w.pitch_rate * (math.degrees(truth.pitch_rate) / 50.0) ** 2,
                 -w.effort * float(np.mean((a - self._prev_action) ** 2)),
-                -w.symmetry * float(np.mean((a[[0, 2]] - a[[1, 3]]) ** 2)),
+                -w.symmetry * asym,
                 w.progress * dx,
             )
         self._prev_action = a
@@ -349,7 +392,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         truncated = outcome in ("timeout", "stalled")
         if self.render_mode == "human":
             self.render()
-        return observation_vector(obs, s.observation), float(reward), terminated, truncated, info
+        return self._input(obs), float(reward), terminated, truncated, info
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> NDArray[np.uint8] | None:

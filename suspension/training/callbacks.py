@@ -330,6 +330,7 @@ class ProgressBar(BaseCallback):
         evaluation: HarnessEval | None = None,
         postfix_every: int = 500,
         file: IO[str] | None = None,
+        disable: bool = False,
     ) -> None:
         super().__init__()
         self.total = total
@@ -338,13 +339,22 @@ class ProgressBar(BaseCallback):
         self.evaluation = evaluation
         self.postfix_every = postfix_every
         self.file = file
+        self.disable = disable
+        """No bar (a worker process of a several-seed run: the parent reports per seed)."""
         self.bar: Any = None
         self._next_postfix = postfix_every
 
     def _on_training_start(self) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=self.total, desc=self.desc, unit="step", file=self.file or sys.stderr, mininterval=2.0)
+        self.bar = tqdm(
+            total=self.total,
+            desc=self.desc,
+            unit="step",
+            file=self.file or sys.stderr,
+            mininterval=2.0,
+            disable=self.disable,
+        )
 
     def _on_step(self) -> bool:
         n = self.num_timesteps

@@ -2,7 +2,9 @@
 
 Examples::
 
-    suspension-train --algo sac --out runs/sac
+    suspension-train --algo sac --seeds 0 --ship          # the shipped policy: one command
+    suspension-train --algo sac --seeds 0-4 --jobs 2 --out runs/sac
+    suspension-train --algo sac --out runs/sac_single     # one run, no test
     suspension-train --algo ppo --timesteps 300000 --n-envs 2 --out runs/ppo
     suspension-train --compare runs/sac runs/td3 runs/ddpg runs/ppo --out runs/figures
 
@@ -37,7 +39,24 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", choices=ALGOS, default="sac", help="algorithm (default: sac)")
     p.add_argument("--config", help="YAML run configuration (default: the packaged configs/<algo>.yaml)")
     p.add_argument("--timesteps", type=int, help="environment steps (default: from the config)")
-    p.add_argument("--seed", type=int, help="seed (default: from the config)")
+    p.add_argument("--seed", type=int, help="seed of a single run (default: from the config)")
+    p.add_argument(
+        "--seeds",
+        help="train one run per seed (N, A-B or a list: 0-4), test each kept policy on the test worlds and "
+        "aggregate them (rliable); default: a single run",
+    )
+    p.add_argument(
+        "--jobs", type=int, default=1, help="with --seeds: seeds trained at once, a process each (default 1)"
+    )
+    p.add_argument(
+        "--test-episodes", type=int, default=20, help="with --seeds: test worlds, episode seeds 0..N-1 (default 20)"
+    )
+    p.add_argument("--test-height", type=float, default=0.32, help="with --seeds: test step height, m (default 0.32)")
+    p.add_argument(
+        "--ship",
+        action="store_true",
+        help="with one --seeds seed: copy its kept policy and metadata into the package as the shipped sac policy",
+    )
     p.add_argument("--n-envs", type=int, help="vectorised environments (default: from the config)")
     p.add_argument("--reward", choices=("paper", "shaped"), help="reward (default: from the config)")
     p.add_argument("--eval-freq", type=int, help="environment steps between evaluations (default: from the config)")
@@ -130,12 +149,58 @@ def _check_run_dir(raw: str) -> Path:
 def _compare(args: argparse.Namespace) -> int:
     from suspension.training.plots import plot_compare
 
+    if all((Path(r) / "summary.json").is_file() for r in args.compare):
+        return _compare_seeds(args)
     runs = [_check_run_dir(r) for r in args.compare]
     out = check_writable_dir(args.out if args.out is not None else "runs/figures")
     path = plot_compare(runs, out)
     if path is None:
         raise UsageError(f"--compare: no finished episode in {', '.join(args.compare)}: nothing to plot")
     print(f"wrote {path}")
+    return 0
+
+
+def _seeds_plan(args: argparse.Namespace, cfg: Any) -> tuple[list[int], Any]:
+    """The seeds and test worlds of a several-seed run (raises UsageError)."""
+    from suspension.training.seeds import TestWorlds, parse_seeds
+
+    if args.seed is not None:
+        raise UsageError("--seed and --seeds: give one (--seeds 3 trains seed 3 and tests it)")
+    try:
+        seeds = parse_seeds(args.seeds)
+        worlds = TestWorlds(protocol=cfg.env.protocol, height=args.test_height, episodes=args.test_episodes)
+    except SettingsError as exc:
+        raise UsageError(str(exc)) from None
+    if not 1 <= args.jobs <= 64:
+        raise UsageError(f"--jobs {args.jobs} is out of range: 1 to 64")
+    if args.jobs > 1 and cfg.train.n_envs > 1:
+        raise UsageError(f"--jobs {args.jobs} with n_envs {cfg.train.n_envs}: one process per seed needs n_envs 1")
+    if args.ship and (len(seeds) != 1 or args.algo != "sac"):
+        raise UsageError("--ship ships one SAC run: give --algo sac and a single seed (--seeds 0)")
+    return seeds, worlds
+
+
+def _compare_seeds(args: argparse.Namespace) -> int:
+    """Several-seed runs (each with ``summary.json``): rliable's aggregates side by side and the seed bands."""
+    import json
+
+    from suspension.training.plots import plot_seed_curves
+    from suspension.training.seeds import compare_markdown
+
+    summaries = {}
+    for raw in args.compare:
+        try:
+            summaries[raw] = json.loads((Path(raw) / "summary.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise UsageError(f"--compare {raw}: unreadable summary.json: {exc}") from None
+    out = check_writable_dir(args.out if args.out is not None else "runs/figures")
+    print(compare_markdown(summaries))
+    groups = {
+        f"{s['algo'].upper()} ({Path(raw).name})": sorted(Path(raw).glob("seed_*")) for raw, s in summaries.items()
+    }
+    path = plot_seed_curves(groups, out / "learning_curves_algos.png")
+    if path is not None:
+        print(f"wrote {path}")
     return 0
 
 
@@ -147,7 +212,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.compare:
             return _compare(args)
         cfg = _load(args)
+        if args.seeds is None and (args.ship or args.jobs != 1):
+            raise UsageError("--ship and --jobs need --seeds")
         out = check_writable_dir(args.out if args.out is not None else str(Path("runs") / args.algo))
+        plan = _seeds_plan(args, cfg) if args.seeds is not None else None
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -156,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     from suspension.training.train import TrainingInterrupted, train
 
+    if plan is not None:
+        return _run_seeds(args, cfg, out, plan, ["suspension-train", *raw])
     try:
         result = train(args.algo, cfg, out, argv=["suspension-train", *raw])
     except TrainingInterrupted as exc:
@@ -165,6 +235,23 @@ def main(argv: list[str] | None = None) -> int:
             print(f"interrupted: {exc.out} existed before this run; its partial files are left", file=sys.stderr)
         return 130
     print(result.summary())
+    return 0
+
+
+def _run_seeds(args: argparse.Namespace, cfg: Any, out: Path, plan: tuple[list[int], Any], argv: list[str]) -> int:
+    from suspension.training.seeds import run_seeds, ship, summary_markdown
+
+    seeds, worlds = plan
+    try:
+        summary = run_seeds(args.algo, cfg, out, seeds, jobs=args.jobs, worlds=worlds, argv=argv)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished seeds' directories under {out} are kept", file=sys.stderr)
+        return 130
+    print(summary_markdown(summary))
+    print(f"wrote {out / 'summary.json'}, {out / 'summary.md'}")
+    if args.ship:
+        for path in ship(out / f"seed_{seeds[0]}"):
+            print(f"shipped {path}")
     return 0
 
 

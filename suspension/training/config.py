@@ -229,12 +229,13 @@ class TrainSettings:
     """Vectorised environments (subprocesses when more than one)."""
     eval_freq: int = 5_000
     """Environment steps between evaluations of the deterministic policy."""
-    eval_heights: tuple[float, ...] = (0.26, 0.29, 0.32)
-    """Held-out step heights of the periodic evaluation, m."""
-    eval_seed: int = 1000
-    """Noise seed of the periodic evaluation (away from the harness's seeds 0, 1, 2)."""
+    eval_heights: tuple[float, ...] = (0.28, 0.32)
+    """Step heights of the periodic evaluation (checkpoint selection), m."""
+    eval_seed: int = 10_000
+    """First episode seed of the periodic evaluation: validation seeds only (:data:`suspension.task.splits.VALIDATION`),
+    so the worlds that choose the kept model are neither trained on nor reported."""
     eval_episodes: int = 1
-    """Episodes per held-out height in each evaluation, noise seeds ``eval_seed`` up (more: a steadier score)."""
+    """Episodes (validation worlds, seeds ``eval_seed`` up) per height in each evaluation."""
     torch_threads: int = 1
     """Torch intra-op threads (small MLPs train fastest on one)."""
     demo_controller: str = ""
@@ -251,6 +252,9 @@ class TrainSettings:
     actor_freeze_steps: int = 0
     """Environment steps at the start during which the actor is frozen, so the critic first learns the values
     of the (cloned) behaviour instead of dragging the actor by its random initial estimates (off-policy only)."""
+    zero_init_actor: bool = False
+    """Zero the actor's output layer at the start: the first deterministic policy is the zero action, which for
+    a residual is the base controller itself (exploration noise still varies around it)."""
 
     def __post_init__(self) -> None:
         _check_types(self)
@@ -269,8 +273,10 @@ class TrainSettings:
         check_range("seed", self.seed, 0, 2**31 - 1)
         check_range("n_envs", self.n_envs, 1, 64)
         check_range("eval freq", self.eval_freq, 1, 1_000_000_000)
-        check_range("eval seed", self.eval_seed, 0, 2**31 - 1)
         check_range("eval episodes", self.eval_episodes, 1, 1000)
+        from suspension.task import splits
+
+        splits.check(list(range(self.eval_seed, self.eval_seed + self.eval_episodes)), splits.VALIDATION, "eval seed")
         check_range("torch threads", self.torch_threads, 1, 64)
         for h in self.eval_heights:
             check_range("eval height", h, 0.05, 0.45, unit="m")
@@ -282,6 +288,12 @@ def _check_sections(run: Any, hyper: type[Any]) -> None:
         value = getattr(run, name)
         if not isinstance(value, cls):
             raise SettingsError(f"{name}: expected a mapping of {cls.__name__} settings, got {value!r}")
+    act = run.env.action
+    if run.train.demo_episodes and (act.form != "absolute" or act.symmetric):
+        raise SettingsError(
+            "demonstrations (demo_episodes) record absolute four-link actions: they need env.action form "
+            f"absolute and symmetric false, not {act.form}{' symmetric' if act.symmetric else ''}"
+        )
 
 
 @dataclass(frozen=True)

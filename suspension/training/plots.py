@@ -155,3 +155,68 @@ def plot_run(run: Path, algo: str) -> tuple[list[Path], list[str]]:
                 "(SAC logs its losses periodically once it trains, past learning_starts)"
             )
     return written, skipped
+
+
+def _validation(run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Timesteps, crossings and mean peak pitch over the crossings of a run's periodic (validation) evaluations."""
+    path = run / "evaluations.csv"
+    if not path.is_file():
+        return None
+    d = _read(path)
+    if not d:
+        return None
+    n = _floats(d["n_crossed"])
+    score = _floats(d["score"])
+    # eval_score = 100 n - mean peak over the crossings (90 when none crossed).
+    mean = np.where(n > 0, 100.0 * n - score, np.nan)
+    return _floats(d["timesteps"]), n, mean
+
+
+def plot_seed_curves(groups: dict[str, list[Path]] | list[Path], path: Path) -> Path | None:
+    """Validation crossings and mean peak pitch against timesteps: median and range over seeds, a band per group.
+
+    Args:
+        groups: Label -> the seed runs of one configuration (a list: one group labelled by its runs).
+        path: The PNG to write.
+
+    Returns:
+        ``path``, or None (nothing written) when no run has an evaluation.
+    """
+    if isinstance(groups, list):
+        groups = {run_label(groups[0]).split(" (")[0] if groups else "": groups}
+    data = {label: [v for v in (_validation(r) for r in runs) if v is not None] for label, runs in groups.items()}
+    if not any(data.values()):
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_n, ax_p) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for label, curves in data.items():
+        if not curves:
+            continue
+        k = min(len(c[0]) for c in curves)
+        t = curves[0][0][:k]
+        n = np.array([c[1][:k] for c in curves])
+        p = np.array([c[2][:k] for c in curves])
+        line = ax_n.plot(t, np.median(n, axis=0), label=f"{label} ({len(curves)} seeds)")[0]
+        ax_n.fill_between(t, n.min(axis=0), n.max(axis=0), color=line.get_color(), alpha=0.2)
+        with np.errstate(all="ignore"):
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # a step where no seed crossed
+                med, lo, hi = np.nanmedian(p, axis=0), np.nanmin(p, axis=0), np.nanmax(p, axis=0)
+        ax_p.plot(t, med, color=line.get_color())
+        ax_p.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2)
+    ax_n.set_ylabel("validation worlds crossed")
+    ax_p.set_ylabel("mean peak pitch over crossings, deg")
+    ax_p.set_xlabel("environment steps")
+    ax_n.set_title("Periodic evaluation on validation worlds: median, band = range over seeds")
+    ax_n.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -125,10 +125,33 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
             **off,
             **common,
         )
-    noise = NormalActionNoise(np.zeros(4), np.full(4, h.action_noise))
+    k = int(env.action_space.shape[0])
+    noise = NormalActionNoise(np.zeros(k), np.full(k, h.action_noise))
     if algo == "td3":
         return sb3.TD3("MlpPolicy", action_noise=noise, policy_delay=h.policy_delay, **off, **common)
     return sb3.DDPG("MlpPolicy", action_noise=noise, **off, **common)
+
+
+def zero_actor_output(model: Any) -> None:
+    """Zero the weights and bias of the actor's last linear layer: its deterministic action is then 0 everywhere.
+
+    SAC: ``actor.mu``; TD3 and DDPG: the last ``Linear`` of ``actor.mu`` (and of its target); PPO: ``action_net``.
+    """
+    import torch as th
+
+    def last_linear(module: Any) -> Any:
+        layers = [m for m in module.modules() if isinstance(m, th.nn.Linear)]
+        return layers[-1]
+
+    if hasattr(model, "actor"):
+        nets = [model.actor.mu] + ([model.actor_target.mu] if hasattr(model, "actor_target") else [])
+    else:
+        nets = [model.policy.action_net]
+    with th.no_grad():
+        for net in nets:
+            layer = last_linear(net)
+            layer.weight.zero_()
+            layer.bias.zero_()
 
 
 def _sac_with_actor_rate(rate: float) -> Any:
@@ -144,23 +167,36 @@ def _sac_with_actor_rate(rate: float) -> Any:
     return SAC
 
 
+def policy_controller(model: Any, cfg: Any) -> Any:
+    """The harness's adapter around a model trained with ``cfg`` (its observation, action and act distance)."""
+    from suspension.controllers.sac import SacController
+
+    return SacController(
+        model=model, observation=cfg.env.observation, act_distance=cfg.env.act_distance, action=cfg.env.action
+    )
+
+
 def evaluate_model(
     model: Any, cfg: Any, heights: tuple[float, ...], seed: int, episodes: int = 1
 ) -> list[dict[str, Any]]:
-    """Run the deterministic policy in the evaluation harness on each height (default scenario otherwise).
+    """Run the deterministic policy in the evaluation harness on each height, on the run's protocol's worlds.
 
-    Each height gets ``episodes`` episodes with noise seeds ``seed``, ``seed + 1``, ...; one row per episode.
+    Each height gets ``episodes`` episodes with episode seeds ``seed``, ``seed + 1``, ... (the
+    validation seeds: each seed is a world of the protocol); one row per episode.
     """
-    from suspension.controllers.sac import SacController
     from suspension.evaluation.harness import run_episode
+    from suspension.task import protocol
     from suspension.task.scenario import Scenario
 
-    ctrl = SacController(model=model, observation=cfg.env.observation, act_distance=cfg.env.act_distance)
+    ctrl = policy_controller(model, cfg)
+    proto = protocol.load(cfg.env.protocol)
     rows = []
     for h in heights:
-        scen = Scenario(step_height=h, speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, seed=seed)
+        scen = Scenario(
+            step_height=h, speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, estimator=cfg.env.estimator, seed=seed
+        )
         for k in range(episodes):
-            m = run_episode(ctrl, scen, seed + k).metrics
+            m = run_episode(ctrl, proto.world(scen, seed + k), seed + k).metrics
             rows.append(
                 {
                     "height": h,
@@ -173,13 +209,20 @@ def evaluate_model(
 
 
 def eval_score(rows: list[dict[str, Any]]) -> float:
-    """Higher is better: each crossing counts 100, minus the worst peak pitch among crossings."""
-    crossed = [r for r in rows if r["crossed"]]
-    worst = max((r["peak_pitch_deg"] for r in crossed), default=90.0)
-    return 100.0 * len(crossed) - worst
+    """Higher is better: each crossing counts 100, minus the mean peak pitch over the crossings (90 if none)."""
+    crossed = [r["peak_pitch_deg"] for r in rows if r["crossed"]]
+    return 100.0 * len(crossed) - (float(np.mean(crossed)) if crossed else 90.0)
 
 
-def build_callbacks(algo: str, cfg: Any, out: Path, model: Any, demos: Any = None) -> Any:
+def build_callbacks(
+    algo: str,
+    cfg: Any,
+    out: Path,
+    model: Any,
+    demos: Any = None,
+    progress: bool = True,
+    meta: dict[str, Any] | None = None,
+) -> Any:
     """The run's :class:`~suspension.training.callbacks.TrainingCallbacks`, in the order they act on each step.
 
     Args:
@@ -188,6 +231,8 @@ def build_callbacks(algo: str, cfg: Any, out: Path, model: Any, demos: Any = Non
         out: The run directory (exists).
         model: The SB3 model to be trained (for the number of steps it will run).
         demos: The demonstrations' buffer of interleaved cloning (None: no interleaved cloning).
+        progress: Show the progress bar.
+        meta: What ``best_model.json`` records beside the evaluation (default: the configuration).
     """
     from suspension.training.callbacks import (
         ActorFreeze,
@@ -208,11 +253,16 @@ def build_callbacks(algo: str, cfg: Any, out: Path, model: Any, demos: Any = Non
         out,
         evaluate=lambda m: evaluate_model(m, cfg, t.eval_heights, t.eval_seed, t.eval_episodes),
         score=eval_score,
-        meta={"config": config_dict(algo, cfg)},
+        meta=meta if meta is not None else {"config": config_dict(algo, cfg)},
         freeze=freeze,
     )
     bar = ProgressBar(
-        planned_timesteps(model, t.timesteps), f"{algo} training", curves, evaluation, postfix_every=LOG_EVERY
+        planned_timesteps(model, t.timesteps),
+        f"{algo} training",
+        curves,
+        evaluation,
+        postfix_every=LOG_EVERY,
+        disable=not progress,
     )
     chain: list[Any] = [
         *([freeze] if freeze else []),
@@ -335,7 +385,7 @@ def _first_missing(path: Path) -> Path | None:
     return missing
 
 
-def train(algo: str, cfg: Any, out: Path, *, argv: list[str] | None = None) -> TrainResult:
+def train(algo: str, cfg: Any, out: Path, *, argv: list[str] | None = None, progress: bool = True) -> TrainResult:
     """Train ``algo`` with ``cfg`` into ``out``; say each phase on stderr.
 
     An interrupt (``KeyboardInterrupt``) removes the directories the run created and raises
@@ -346,13 +396,14 @@ def train(algo: str, cfg: Any, out: Path, *, argv: list[str] | None = None) -> T
         cfg: The resolved run configuration (see :mod:`suspension.training.config`).
         out: Output directory (created, with its missing parents).
         argv: The command line, recorded in ``config.json``.
+        progress: Show the progress bar and the phase messages on stderr.
 
     Returns:
         What the run produced (:class:`TrainResult`).
     """
     created = _first_missing(out)
     try:
-        return _train(algo, cfg, out, argv)
+        return _train(algo, cfg, out, argv, progress)
     except KeyboardInterrupt:
         if created is not None and created.exists():
             shutil.rmtree(created, ignore_errors=True)
@@ -360,7 +411,7 @@ def train(algo: str, cfg: Any, out: Path, *, argv: list[str] | None = None) -> T
         raise TrainingInterrupted(out, None) from None
 
 
-def _train(algo: str, cfg: Any, out: Path, argv: list[str] | None) -> TrainResult:
+def _train(algo: str, cfg: Any, out: Path, argv: list[str] | None, progress: bool = True) -> TrainResult:
     import torch
 
     from suspension.training.callbacks import planned_timesteps, rollout_steps
@@ -375,12 +426,16 @@ def _train(algo: str, cfg: Any, out: Path, argv: list[str] | None) -> TrainResul
             # A best model of an earlier run in this directory would pass for this run's.
             (out / stale).unlink()
             _say(f"removed {out / stale} of an earlier run in {out}")
-    resolved: dict[str, Any] = {"command": argv, "config": config_dict(algo, cfg)}
+    from suspension.task import splits
+
+    resolved: dict[str, Any] = {"command": argv, "seeds": splits.describe(), "config": config_dict(algo, cfg)}
     (out / "config.json").write_text(json.dumps(resolved, indent=2))
     env = make_vec_env(cfg)
     callbacks: Any = None
     try:
         model = build_model(algo, cfg, env, out / "tb")
+        if t.zero_init_actor:
+            zero_actor_output(model)
         t0 = time.perf_counter()
         demos: Any = None
         if t.demo_episodes and algo != "ppo":
@@ -421,7 +476,8 @@ def _train(algo: str, cfg: Any, out: Path, argv: list[str] | None) -> TrainResul
         if t.actor_freeze_steps and algo != "ppo":
             plan.append(f"actor frozen for the first {t.actor_freeze_steps} steps")
         _say(", ".join(plan))
-        callbacks = build_callbacks(algo, cfg, out, model, demos)
+        meta = {"command": argv, "seeds": resolved["seeds"], "config": resolved["config"]}
+        callbacks = build_callbacks(algo, cfg, out, model, demos, progress, meta)
         t1 = time.perf_counter()
         model.learn(total_timesteps=t.timesteps, callback=callbacks, tb_log_name=algo)
         wall = time.perf_counter() - t0

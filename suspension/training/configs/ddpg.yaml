@@ -1,25 +1,36 @@
-# DDPG on suspension/StepTraversal-v0 (for comparison with SAC; same task and budget).
+# DDPG on suspension/StepTraversal-v0, for comparison with SAC: the same task (the field protocol's
+# training worlds, the symmetric residual on the PID), the same budget and update rate.
 algo:
   learning_rate: 0.001
-  buffer_size: 300000
+  buffer_size: 200000
   learning_starts: 2000
   batch_size: 256
   tau: 0.005
-  gamma: 0.99
-  train_freq: 1
-  gradient_steps: 1
+  gamma: 0.995
+  train_freq: 64
+  gradient_steps: 16
   action_noise: 0.3
   net_arch: [128, 128]
 env:
+  protocol: field
   reward: shaped
-  observation: paper
+  # The paper's four values plus link angles and rates; the residual adds the PID's command.
+  observation: full
   height_range: [0.25, 0.32]
-  approach: 1.5
   act_distance: 1.2
+  shaped:
+    progress: 30.0
+  action:
+    form: residual
+    base: pid
+    scale_deg: 5.0
+    symmetric: true
 train:
-  timesteps: 100000
+  timesteps: 40000
   seed: 0
-  n_envs: 2
+  n_envs: 1
   eval_freq: 5000
-  eval_heights: [0.26, 0.29, 0.32]
-  eval_seed: 1000
+  eval_heights: [0.28, 0.32]
+  eval_seed: 10000
+  eval_episodes: 6
+  zero_init_actor: true

@@ -1,24 +1,35 @@
-# PPO on suspension/StepTraversal-v0 (the paper gave PPO 10x the off-policy budget).
+# PPO on suspension/StepTraversal-v0, for comparison with SAC: the same task (the field protocol's
+# training worlds, the symmetric residual on the PID) and the same budget of environment steps.
 algo:
   learning_rate: 0.0003
   n_steps: 1024
   batch_size: 64
   n_epochs: 10
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
   net_arch: [64, 64]
 env:
+  protocol: field
   reward: shaped
-  observation: paper
+  # The paper's four values plus link angles and rates; the residual adds the PID's command.
+  observation: full
   height_range: [0.25, 0.32]
-  approach: 1.5
   act_distance: 1.2
+  shaped:
+    progress: 30.0
+  action:
+    form: residual
+    base: pid
+    scale_deg: 5.0
+    symmetric: true
 train:
-  timesteps: 300000
+  timesteps: 40000
   seed: 0
-  n_envs: 2
-  eval_freq: 10000
-  eval_heights: [0.26, 0.29, 0.32]
-  eval_seed: 1000
+  n_envs: 1
+  eval_freq: 5000
+  eval_heights: [0.28, 0.32]
+  eval_seed: 10000
+  eval_episodes: 6
+  zero_init_actor: true

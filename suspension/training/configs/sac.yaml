@@ -1,49 +1,45 @@
-# Soft Actor-Critic on suspension/StepTraversal-v0: the shipped policy's configuration.
+# Soft Actor-Critic on suspension/StepTraversal-v0, the field protocol: the shipped policy's configuration.
+# Each reset draws a training world (episode seeds 1000-9999, suspension/task/splits.py) and a step
+# height; the periodic evaluation that keeps the best model runs on validation worlds (10000 up);
+# reported numbers use the test worlds (0-999). The policy is a bounded, left/right-symmetric
+# residual on the tuned PID: its zero action is the PID, bit for bit (tests/test_residual.py).
 algo:
-  # Critics learn at 3e-4, the cloned actor by small steps (3e-5). Every setting tried, this one too,
-  # improves the clone in the first 2,500 steps after the freeze and then loses the climb (README):
-  # the best periodic evaluation is the policy kept.
   learning_rate: 0.0003
-  actor_learning_rate: 0.00003
-  buffer_size: 300000
+  buffer_size: 200000
   learning_starts: 2000
   batch_size: 256
   tau: 0.01
-  gamma: 0.99
-  # 64 steps per env per rollout with one gSDE noise draw: exploration holds a state-dependent
-  # pose schedule for 1.3 s instead of averaging 50 Hz noise away; 16 gradient steps per rollout.
+  gamma: 0.995
+  # 64 steps per env per rollout with one gSDE noise draw: exploration holds a correction for 1.3 s
+  # instead of averaging 50 Hz noise away; 16 gradient steps per rollout.
   train_freq: 64
   gradient_steps: 16
-  # A small initial entropy coefficient: the default 1.0 would wash out the cloned behaviour first.
+  # A small initial entropy coefficient: the residual's zero action is already a good policy.
   ent_coef: auto_0.02
   net_arch: [128, 128]
   use_sde: true
   sde_sample_freq: -1
   use_sde_at_warmup: true
 env:
+  protocol: field
   reward: shaped
-  # The paper's four values plus link angles and rates: the servo state the policy acts through.
+  # The paper's four values plus link angles and rates; the residual adds the PID's command.
   observation: full
   height_range: [0.25, 0.32]
-  # Shorter than the harness's 3 m: the hands-off run-up to act_distance is all the
-  # rover needs to reach speed, and it costs sim time, not learning.
-  approach: 1.5
   act_distance: 1.2
+  shaped:
+    progress: 30.0
+  action:
+    form: residual
+    base: pid
+    scale_deg: 5.0
+    symmetric: true
 train:
-  timesteps: 20000
+  timesteps: 40000
   seed: 0
-  n_envs: 2
-  eval_freq: 2500
-  # Three noise seeds per held-out height: one episode per height picked lucky checkpoints.
-  eval_episodes: 3
-  eval_heights: [0.26, 0.29, 0.32]
-  eval_seed: 1000
-  # Learning from demonstrations (suspension/training/demos.py): 50 pid episodes on training
-  # heights and seeds (20000 up) in the replay buffer, then 5000 behaviour-cloning steps of the
-  # actor; SAC then trains on the shaped reward as usual.
-  demo_controller: pid
-  demo_episodes: 50
-  bc_steps: 5000
-  actor_freeze_steps: 10000
-  bc_interleave: 16
-  bc_decay_steps: 0
+  n_envs: 1
+  eval_freq: 5000
+  eval_heights: [0.28, 0.32]
+  eval_seed: 10000
+  eval_episodes: 6
+  zero_init_actor: true

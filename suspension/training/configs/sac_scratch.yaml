@@ -1,32 +1,36 @@
-# Soft Actor-Critic from scratch (no demonstrations): the run in the README learning-curve figure.
+# Soft Actor-Critic from scratch on the field protocol: absolute link targets (the paper's action), no
+# residual, no demonstrations, the actor's usual random start. The route README reports as failed.
 algo:
   learning_rate: 0.001
-  buffer_size: 300000
+  buffer_size: 200000
   learning_starts: 2000
   batch_size: 256
   tau: 0.01
-  gamma: 0.99
-  # 64 steps per env per rollout with one gSDE noise draw: exploration holds a state-dependent
-  # pose schedule for 1.3 s instead of averaging 50 Hz noise away; 64 gradient steps per rollout.
+  gamma: 0.995
+  # 64 steps per rollout with one gSDE noise draw: exploration holds a pose for 1.3 s.
   train_freq: 64
-  gradient_steps: 64
+  gradient_steps: 16
   ent_coef: auto
   net_arch: [128, 128]
   use_sde: true
   sde_sample_freq: -1
   use_sde_at_warmup: true
 env:
+  protocol: field
   reward: shaped
-  observation: paper
+  observation: full
   height_range: [0.25, 0.32]
-  # Shorter than the harness's 3 m: the hands-off run-up to act_distance is all the
-  # rover needs to reach speed, and it costs sim time, not learning.
-  approach: 1.5
   act_distance: 1.2
+  shaped:
+    progress: 30.0
+  action:
+    form: absolute
+    symmetric: true
 train:
-  timesteps: 100000
+  timesteps: 40000
   seed: 0
-  n_envs: 2
+  n_envs: 1
   eval_freq: 5000
-  eval_heights: [0.26, 0.29, 0.32]
-  eval_seed: 1000
+  eval_heights: [0.28, 0.32]
+  eval_seed: 10000
+  eval_episodes: 6
