@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from test_residual import RESIDUAL, ZeroModel
 
 from suspension.controllers import available, make
 from suspension.controllers.sac import PolicyLoadError, SacController, load_model, shipped_policy_path
@@ -29,7 +30,8 @@ def _tiny(algo: str):  # type: ignore[no-untyped-def]
     cfg = dataclasses.replace(cfg, algo=algo_cfg)
     return override(
         cfg,
-        env={"approach": 0.8, "act_distance": 1.0, "max_steps": 60},
+        # The paper's world (the field's run-ups are 2-5 m): a tiny run stays a second long.
+        env={"protocol": "paper", "approach": 0.8, "act_distance": 1.0, "max_steps": 60},
         train={
             "timesteps": 300,
             "n_envs": 1,
@@ -44,10 +46,12 @@ def _tiny(algo: str):  # type: ignore[no-untyped-def]
 def test_demonstrations_fill_the_buffer_and_cloning_fits_them() -> None:
     import torch
 
+    from suspension.controllers.residual import ActionSettings
     from suspension.training.demos import behaviour_clone, collect
     from suspension.training.train import build_model, make_vec_env
 
-    cfg = override(_tiny("sac"), train={"demo_controller": "pid", "demo_episodes": 2, "n_envs": 2})
+    cfg = override(_tiny("sac"), env={"action": ActionSettings()})
+    cfg = override(cfg, train={"demo_controller": "pid", "demo_episodes": 2, "n_envs": 2})
     env = make_vec_env(cfg)
     try:
         model = build_model("sac", cfg, env, None)
@@ -78,11 +82,13 @@ def test_demo_settings_need_a_controller() -> None:
 def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from suspension.training.train import train
 
-    result = train(algo, _tiny(algo), tmp_path, argv=["test"])
+    # SAC with its actor frozen past the run's end: the one evaluation is the untrained actor's.
+    run = override(_tiny(algo), train={"actor_freeze_steps": 10_000}) if algo == "sac" else _tiny(algo)
+    result = train(algo, run, tmp_path, argv=["test"])
     err = capsys.readouterr().err
-    # 300 requested: whole rollouts of 64 steps on one env (SAC's train_freq, PPO's n_steps) make 320;
-    # TD3 and DDPG update every step (train_freq 1).
-    steps = 320 if algo in ("sac", "ppo") else 300
+    # 300 requested: whole rollouts of 64 steps on one env (every packaged config's train_freq, PPO's tiny
+    # n_steps) make 320.
+    steps = 320
     assert result.requested == 300 and result.steps == steps
     assert f"{steps}/{steps}" in err and f"{steps + 1}/" not in err and "step [" not in err  # ends at its total
     assert result.final_model.is_file()
@@ -95,7 +101,7 @@ def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path, capsy
     assert len((tmp_path / "evaluations.csv").read_text().splitlines()) == 2
     assert result.evaluations == 1 and not result.final_evaluated
     assert len((tmp_path / "curves.csv").read_text().splitlines()) >= 3
-    if algo == "sac":  # sac.yaml freezes the actor for 10000 steps: the one evaluation is not kept
+    if algo == "sac":  # the actor is frozen for 10000 steps: the one evaluation is not kept
         assert result.best_model is None and not (tmp_path / "best_model.zip").exists()
         assert "ran while the actor was frozen" in result.no_best_reason
     else:
@@ -106,7 +112,9 @@ def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path, capsy
     ctrl = SacController(str(tmp_path / "final_model.zip"))
     assert ctrl.act_distance == 1.0  # read from the run's config.json
     action, _ = model.predict(np.zeros(model.observation_space.shape, dtype=np.float32), deterministic=True)
-    assert action.shape == (4,) and np.all(np.abs(action) <= 1.0)
+    # The packaged configurations' symmetric residual: two actions (rear, front).
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
+    assert ctrl.head.settings == run.env.action
 
 
 def _tiny_yaml(tmp_path: Path, algo: str = "sac", **train: object) -> Path:
@@ -498,14 +506,28 @@ def test_actor_learning_rate_out_of_range_is_refused() -> None:
         SacHyper(actor_learning_rate=5.0)
 
 
-def test_periodic_evaluation_runs_every_seed_of_every_height() -> None:
+def test_periodic_evaluation_runs_every_validation_world_of_every_height() -> None:
+    from suspension.controllers.residual import ActionSettings
     from suspension.training.train import eval_score, evaluate_model
 
-    cfg = load_config("sac")
-    rows = evaluate_model(load_model(shipped_policy_path()), cfg, (0.26, 0.30), 1000, episodes=2)
-    assert [(r["height"], r["seed"]) for r in rows] == [(0.26, 1000), (0.26, 1001), (0.30, 1000), (0.30, 1001)]
-    single = evaluate_model(load_model(shipped_policy_path()), cfg, (0.30,), 1001)
+    cfg = override(load_config("sac"), env={"action": ActionSettings(**RESIDUAL), "protocol": "field"})
+    model = ZeroModel(16, 2)
+    rows = evaluate_model(model, cfg, (0.26, 0.30), 10_000, episodes=2)
+    assert [(r["height"], r["seed"]) for r in rows] == [(0.26, 10_000), (0.26, 10_001), (0.30, 10_000), (0.30, 10_001)]
+    single = evaluate_model(model, cfg, (0.30,), 10_001)
     assert single[0]["peak_pitch_deg"] == rows[3]["peak_pitch_deg"]  # the same episode either way
-    assert eval_score(rows) == 100.0 * sum(r["crossed"] for r in rows) - max(
-        r["peak_pitch_deg"] for r in rows if r["crossed"]
-    )
+    crossed = [r["peak_pitch_deg"] for r in rows if r["crossed"]]
+    assert crossed and eval_score(rows) == pytest.approx(100.0 * len(crossed) - float(np.mean(crossed)))
+    # The worlds are the field's: the same seed at the same height as the PID alone (zero residual).
+    from suspension.evaluation.harness import run_episode
+    from suspension.task import protocol
+
+    world = protocol.load("field").world(Scenario(step_height=0.30), 10_001)
+    assert run_episode(make("pid"), world, 10_001).metrics["peak_pitch_deg"] == rows[3]["peak_pitch_deg"]
+
+
+def test_periodic_evaluation_refuses_seeds_outside_validation() -> None:
+    with pytest.raises(SettingsError, match="validation"):
+        override(load_config("sac"), train={"eval_seed": 1000})
+    with pytest.raises(SettingsError, match="eval seed 20000"):
+        override(load_config("sac"), train={"eval_seed": 19_999, "eval_episodes": 2})

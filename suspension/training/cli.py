@@ -2,8 +2,9 @@
 
 Examples::
 
-    suspension-train --algo sac --seeds 0 --ship          # the shipped policy: one command
-    suspension-train --algo sac --seeds 0-4 --jobs 2 --out runs/sac
+    suspension-train --algo sac --seeds 0-4 --jobs 2 --ship   # 5 seeds tested; seed 0 shipped
+    suspension-train --algo td3 --seeds 0-2 --jobs 2 --out runs/td3
+    suspension-train --compare runs/sac runs/td3 --out runs/figures
     suspension-train --algo sac --out runs/sac_single     # one run, no test
     suspension-train --algo ppo --timesteps 300000 --n-envs 2 --out runs/ppo
     suspension-train --compare runs/sac runs/td3 runs/ddpg runs/ppo --out runs/figures
@@ -55,7 +56,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--ship",
         action="store_true",
-        help="with one --seeds seed: copy its kept policy and metadata into the package as the shipped sac policy",
+        help="with --seeds and --algo sac: copy the first seed's kept policy and metadata into the package as the "
+        "shipped sac policy (the first seed, fixed before any result: never the best-testing one)",
     )
     p.add_argument("--n-envs", type=int, help="vectorised environments (default: from the config)")
     p.add_argument("--reward", choices=("paper", "shaped"), help="reward (default: from the config)")
@@ -175,8 +177,8 @@ def _seeds_plan(args: argparse.Namespace, cfg: Any) -> tuple[list[int], Any]:
         raise UsageError(f"--jobs {args.jobs} is out of range: 1 to 64")
     if args.jobs > 1 and cfg.train.n_envs > 1:
         raise UsageError(f"--jobs {args.jobs} with n_envs {cfg.train.n_envs}: one process per seed needs n_envs 1")
-    if args.ship and (len(seeds) != 1 or args.algo != "sac"):
-        raise UsageError("--ship ships one SAC run: give --algo sac and a single seed (--seeds 0)")
+    if args.ship and args.algo != "sac":
+        raise UsageError(f"--ship ships the SAC policy: --algo {args.algo} cannot be shipped")
     return seeds, worlds
 
 

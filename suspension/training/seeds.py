@@ -76,6 +76,8 @@ def parse_seeds(text: str) -> list[int]:
 class TestWorlds:
     """The worlds every kept policy and reference is scored on."""
 
+    __test__ = False  # not a pytest test class, whatever its name
+
     protocol: str = "field"
     """Protocol of the worlds (the run's own)."""
     height: float = 0.32
@@ -394,6 +396,10 @@ def ship(run: Path, dest: Path | None = None) -> list[Path]:
     policy = kept_model(run)
     meta_src = run / "best_model.json" if policy.name == "best_model.zip" else run / "config.json"
     meta = json.loads(meta_src.read_text())
+    command = meta.get("command")
+    if isinstance(command, list):
+        meta["command"] = " ".join(command)
+    meta["seed"] = int(meta["config"]["train"]["seed"])
     meta["kept"] = policy.name
     meta["test"] = json.loads((run / "test.json").read_text())
     zip_path, json_path = dest / SHIPPED_POLICY, dest / Path(SHIPPED_POLICY).with_suffix(".json").name
