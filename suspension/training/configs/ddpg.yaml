@@ -18,15 +18,18 @@ env:
   observation: full
   height_range: [0.25, 0.32]
   act_distance: 1.2
+  # The peak-pitch term (the harness's metric) outweighs the progress term: a faster climb earns
+  # little over a level one.
   shaped:
-    progress: 30.0
+    peak: 20.0
+    progress: 10.0
   action:
     form: residual
     base: pid
-    scale_deg: 5.0
+    scale_deg: 2.0
     symmetric: true
 train:
-  timesteps: 40000
+  timesteps: 30000
   seed: 0
   n_envs: 1
   eval_freq: 5000
