@@ -144,3 +144,27 @@ def test_two_seeds_train_test_and_aggregate_end_to_end(tmp_path, capsys):
         assert json.loads((out / f"seed_{k}" / "config.json").read_text())["config"]["train"]["seed"] == k
     assert "| passive | 1/1 |" in stdout and (out / "summary.md").is_file()
     assert "train seeds 1000-9999; validation seeds 10000-19999; test seeds 0-999" in stdout
+
+
+@pytest.mark.slow
+def test_the_same_seed_trains_the_same_policy_bit_for_bit(tmp_path):
+    import csv
+
+    import torch
+    from test_training import _tiny
+
+    from suspension.controllers.sac import load_model
+    from suspension.training.train import train
+
+    cfg = _tiny("sac")
+
+    def run(name):
+        out = tmp_path / name
+        train("sac", cfg, out, argv=["test"], progress=False)
+        with (out / "curves.csv").open() as fh:
+            rows = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
+        return rows, load_model(out / "final_model.zip").policy.state_dict()
+
+    (rows_a, params_a), (rows_b, params_b) = run("a"), run("b")
+    assert rows_a == rows_b and len(rows_a) > 2
+    assert all(torch.equal(params_a[k], params_b[k]) for k in params_a)
