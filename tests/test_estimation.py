@@ -312,6 +312,7 @@ def test_functional_filterpy_steps_equal_the_kalman_filter_object_bit_for_bit(pr
     for row in rows:
         a = fast.update(ImuSample(row[:3], row[3:], DT))
         b = ref.update(ImuSample(row[:3], row[3:], DT))
+        assert fast._departure == max(fast._history)  # the incrementally kept window maximum is exact
         skipped += fast._departure >= GRAVITY
         gated += fast._R[0, 1] != 0.0
         assert (a.pitch, a.roll, a.pitch_rate, a.roll_rate) == (b.pitch, b.roll, b.pitch_rate, b.roll_rate)

@@ -223,21 +223,21 @@ class ImuNoise:
 
     def corrupt(self, clean: Array) -> Array:
         """Noisy copy of ``clean`` samples, shape (n, 6): gyro xyz, accel xyz."""
-        out = np.array(clean, dtype=float, copy=True)
-        if out.ndim != 2 or out.shape[1] != 6:
-            raise ValueError(f"IMU samples must have shape (n, 6), got {out.shape}")
+        a = np.asarray(clean, dtype=float)
+        if a.ndim != 2 or a.shape[1] != 6:
+            raise ValueError(f"IMU samples must have shape (n, 6), got {a.shape}")
         if self._ideal:
-            return out
-        n = out.shape[0]
+            return a.copy()
         # One row of 12 normals per sample (walk, then white), drawn row-major: the realisation does not
         # depend on how the samples are split into calls. Row k's bias includes the walk up to k.
-        draws = self._rng.standard_normal((n, 12))
+        draws = self._rng.standard_normal((a.shape[0], 12))
         steps = self._step * draws[:, :6]
         steps[0] += self.bias  # sequential sums continue bit for bit across calls
-        biases = np.cumsum(steps, axis=0)
-        out += biases + self._white * draws[:, 6:]
-        self.bias = biases[-1].copy()
-        return out
+        biases = steps.cumsum(axis=0)
+        noise = self._white * draws[:, 6:]
+        noise += biases  # white + bias: the same sum as bias + white (IEEE addition commutes)
+        self.bias = biases[-1]  # a view of this call's own array, which nothing writes into again
+        return a + noise
 
 
 def mount_rotation(pitch_deg: float, roll_deg: float) -> Array:

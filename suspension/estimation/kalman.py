@@ -210,6 +210,7 @@ class AttitudeKalmanFilter:
         self._R = np.eye(2) * self.r_sensor
         self._M = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
         self._MT = self._M.T
+        self._MMT = np.zeros((2, 2))  # M M^T, refilled in place every sample
         self._B_top = self._B[:2, :]
         self._F_top = self._F[:2, 2:]
         self._Q_top = self._Q[:2, :2]
@@ -238,7 +239,7 @@ class AttitudeKalmanFilter:
     def _set_model(self, dt: float) -> None:
         """Fill F, B and Q in place for the current estimate and ``dt``."""
         x = self.x
-        pitch, roll = float(x[0, 0]), float(x[1, 0])
+        pitch, roll = x.item(0), x.item(1)  # Python floats straight from the array (no numpy scalars)
         sr, cr = math.sin(roll), math.cos(roll)
         tn = math.tan(-pitch)
         m = self._M
@@ -247,7 +248,8 @@ class AttitudeKalmanFilter:
         # In place through views of F, B and Q (the same products as dt * m etc., without temporaries).
         np.multiply(m, dt, out=self._B_top)
         np.multiply(m, -dt, out=self._F_top)
-        np.multiply(m @ self._MT, dt * self._gyro_var, out=self._Q_top)
+        mmt = np.matmul(m, self._MT, out=self._MMT)
+        np.multiply(mmt, dt * self._gyro_var, out=self._Q_top)
         if dt != self._model_dt:
             # The bias block depends on dt alone: refill it only when the sample interval changes.
             q_b = dt * self.bias_walk**2
@@ -260,9 +262,15 @@ class AttitudeKalmanFilter:
         z0, z1 = tilt_from_accel(ax, ay, az)
         dep = max(abs(math.sqrt(ax * ax + ay * ay + az * az) - GRAVITY) - self.deadband, 0.0)
         hist = self._history
-        hist[self._slot] = dep
-        self._slot = (self._slot + 1) % len(hist)
-        self._departure = max(hist)
+        slot = self._slot
+        evicted = hist[slot]
+        hist[slot] = dep
+        self._slot = slot + 1 if slot + 1 < len(hist) else 0
+        # The window's maximum, kept incrementally: a full scan only when the sample leaving it was the maximum.
+        if dep >= self._departure:
+            self._departure = dep
+        elif evicted == self._departure:
+            self._departure = max(hist)
         ratio = self._departure / GRAVITY
         if ratio >= 1.0:
             # A non-gravitational acceleration as large as g can point the reading anywhere.
@@ -271,13 +279,13 @@ class AttitudeKalmanFilter:
         motion = self.settings.departure_gain * ratio / math.sqrt(1.0 - ratio * ratio)
         r = self.r_sensor + motion * motion
         p = self.P
-        x0, x1 = float(self.x[0, 0]), float(self.x[1, 0])
+        x0, x1 = self.x.item(0), self.x.item(1)
         # Innovations wrapped to (-pi, pi] (roll reads +-180 deg upside down); filterpy forms z - Hx itself.
         y0 = _wrap(z0 - x0)
         y1 = _wrap(z1 - x1)
         z[0, 0], z[1, 0] = x0 + y0, x1 + y1
         # Huber-type robust weight: scale S so that the innovation sits on the gate.
-        s00, s01, s11 = float(p[0, 0]) + r, float(p[0, 1]), float(p[1, 1]) + r
+        s00, s01, s11 = p.item(0, 0) + r, p.item(0, 1), p.item(1, 1) + r
         det = s00 * s11 - s01 * s01
         m2 = (s11 * y0 * y0 - 2.0 * s01 * y0 * y1 + s00 * y1 * y1) / det
         excess = m2 / self._gate2 - 1.0
@@ -307,7 +315,8 @@ class AttitudeKalmanFilter:
         x = self.x.ravel().tolist()
         pitch, roll = x[0], x[1]
         pitch_rate, roll_rate = euler_rates((gx - x[2], gy - x[3], gz - x[4]), pitch, roll)
-        return Estimate(pitch, roll, pitch_rate, roll_rate, self.P[:2, :2].copy())
+        # A view, not a copy: filterpy returns a new P each sample and nothing writes into an old one.
+        return Estimate(pitch, roll, pitch_rate, roll_rate, self.P[:2, :2])
 
     def update(self, sample: ImuSample) -> Estimate:
         """Predict with the gyro over ``sample.dt``, correct with the accelerometer tilt."""
