@@ -2,12 +2,15 @@
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
 from suspension.settings import SettingsError
 from suspension.sim.physics import PhysicsSettings
-from suspension.sim.rover import RoverSim, SimulationError
+from suspension.sim import scene
+from suspension.sim.rover import RoverSim, SimulationError, euler_from_xmat
+from suspension.sim.scene import build_model
 from suspension.sim.terrain import StepTerrain
 
 
@@ -158,6 +161,41 @@ def test_wheel_contacts_match_a_scan_of_the_contact_list():
         assert np.array_equal(got, _contacts_by_scan(sim))
         seen.add(tuple(got))
     assert len(seen) > 2 and (True,) * 6 in seen  # not a constant: the check saw wheels off the ground
+
+
+def test_cached_euler_angles_are_those_of_the_current_state():
+    def fresh(sim):
+        return euler_from_xmat(sim.data.xmat[sim._chassis])
+
+    sim = RoverSim(StepTerrain(height=0.32, approach=0.5), actuation="passive")
+    at_rest = sim.chassis_pitch_roll_yaw()
+    assert at_rest == fresh(sim)
+    values = []
+    for _ in range(120):
+        sim.step(None, 0.7)
+        values.append(sim.chassis_pitch_roll_yaw())
+        assert values[-1] == fresh(sim) and sim.chassis_pitch_roll() == values[-1][:2]
+    assert len(set(values)) > 100  # a new value every step, not a stale cache
+    snap = sim.snapshot()
+    sim.step(None, 0.7)
+    sim.restore(snap)
+    assert sim.chassis_pitch_roll_yaw() == values[-1]
+    sim.reset()
+    assert sim.chassis_pitch_roll_yaw() == at_rest
+
+
+def test_scene_is_parsed_once_and_each_build_edits_its_own_copy():
+    def saved(model):
+        buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+        mujoco.mj_saveModel(model, None, buf)
+        return buf.tobytes()
+
+    scene._scene_spec.cache_clear()
+    flat = build_model(None, actuation="passive")
+    stepped = build_model(StepTerrain(height=0.32), actuation="servo", payload_kg=3.0)
+    assert stepped.ngeom > flat.ngeom
+    assert saved(build_model(None, actuation="passive")) == saved(flat)  # the step and payload did not stick
+    assert scene._scene_spec.cache_info().misses == 1
 
 
 def test_closure_violation_is_that_of_the_current_state():

@@ -166,15 +166,16 @@ class FiveBar:
         self.bd_min, self.bd_max = _reachable_bd(self.len_front, self.len_rear, min_knee)
         self._ba = (self._B0 - self._A).tolist()
         self._de = (self._D0 - self._E).tolist()
+        # The scalars _bd reads, unpacked once (it runs up to 30 times per control step while clipping).
+        self._bd_consts = (*g.A, *self._ba, *g.E, *self._de)
 
     def _bd(self, tf: float, tr: float) -> float:
         """|BD| for scalar angles, with math rather than numpy (it runs every control step)."""
-        ax, az = self.geometry.A
-        ex, ez = self.geometry.E
+        ax, az, ba0, ba1, ex, ez, de0, de1 = self._bd_consts
         c, s = math.cos(tf), math.sin(tf)
-        bx, bz = ax + c * self._ba[0] + s * self._ba[1], az - s * self._ba[0] + c * self._ba[1]
+        bx, bz = ax + c * ba0 + s * ba1, az - s * ba0 + c * ba1
         c, s = math.cos(tr), math.sin(tr)
-        dx, dz = ex + c * self._de[0] + s * self._de[1], ez - s * self._de[0] + c * self._de[1]
+        dx, dz = ex + c * de0 + s * de1, ez - s * de0 + c * de1
         return math.hypot(dx - bx, dz - bz)
 
     def _reachable_scalar(self, tf: float, tr: float, limit: float) -> bool:

@@ -30,9 +30,11 @@ A diverging simulation (non-finite state, a MuJoCo warning, or the five-bar
 closure opening past ``closure_tolerance``) raises :class:`SimulationError`.
 
 Cost: the reads are indexed with arrays looked up at construction, the closure
-violation is computed once per control period (by the health check) and
-cached until the state changes through :meth:`RoverSim.step`,
-:meth:`RoverSim.reset` or :meth:`RoverSim.restore`, and the wheel contacts are
+violation (computed by the health check) and the chassis Euler angles are
+computed once per control period and cached until the state changes through
+:meth:`RoverSim.step`, :meth:`RoverSim.reset` or :meth:`RoverSim.restore` (code
+that writes ``data`` directly must step, reset or restore before reading
+them again), and the wheel contacts are
 one vectorised look-up over MuJoCo's contact list (``benchmarks/sim_speed.py``
 measures the sim against raw ``mj_step``).
 """
@@ -201,6 +203,8 @@ class RoverSim:
         self._integral_floor = -self._integral_limit if self._integral_limit is not None else None
         self._warnings = 0
         self._closure: float | None = None  # closure violation of the current state, once computed
+        self._euler: tuple[float, float, float] | None = None  # chassis (pitch, roll, yaw) of the current state
+        self._vel6 = np.zeros(6)  # mj_objectVelocity's output buffer
         # Injected link faults (suspension.task.faults): the servos' own gains, to restore on reset.
         self._servo_gains = (
             (m.actuator_gainprm[self._servo, 0].copy(), m.actuator_biasprm[self._servo, 1:3].copy())
@@ -233,6 +237,7 @@ class RoverSim:
         mujoco.mj_forward(self.model, self.data)
         self._warnings = self._warning_count()
         self._closure = None
+        self._euler = None
 
     def snapshot(self) -> SimSnapshot:
         """A copy of the whole simulation state (MjData and the servo integrators), for :meth:`restore`."""
@@ -261,6 +266,7 @@ class RoverSim:
         self._targets = snapshot.targets.copy()
         self._warnings = self._warning_count()
         self._closure = None
+        self._euler = None
 
     def set_link_fault(self, index: int, mode: str) -> None:
         """Inject a fault on control link ``index`` (paper order) until :meth:`reset`.
@@ -363,6 +369,7 @@ class RoverSim:
             self._targets = targets
             applied = targets
         self._closure = None
+        self._euler = None
         imu = np.empty((self._imu_per_control, 6))
         model, every, both = self.model, self._imu_every, self._imu_both
         for k in range(self._imu_per_control):
@@ -405,8 +412,14 @@ class RoverSim:
         return float(self.data.time)
 
     def chassis_pitch_roll_yaw(self) -> tuple[float, float, float]:
-        """True chassis (pitch, roll, yaw), rad: for scoring, never for controllers."""
-        return euler_from_xmat(self.data.xmat[self._chassis])
+        """True chassis (pitch, roll, yaw), rad: for scoring, never for controllers.
+
+        Computed once per state and cached like :meth:`closure_violation` (the
+        loop's truth, the harness and the env all read it every step).
+        """
+        if self._euler is None:
+            self._euler = euler_from_xmat(self.data.xmat[self._chassis])
+        return self._euler
 
     def chassis_pitch_roll(self) -> tuple[float, float]:
         """True chassis (pitch, roll), rad."""
@@ -423,7 +436,7 @@ class RoverSim:
 
     def chassis_velocity(self) -> Array:
         """Chassis centre's linear velocity in the world, m/s."""
-        vel = np.zeros(6)
+        vel = self._vel6
         mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self._chassis, vel, 0)
         return vel[3:].copy()
 

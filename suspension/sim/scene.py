@@ -8,6 +8,7 @@ the terrain and an optional payload, and leaves compilation to the caller.
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 from pathlib import Path
 
@@ -81,6 +82,15 @@ def front_axle_x() -> float:
     return _FRONT_AXLE_X
 
 
+@functools.cache
+def _scene_spec(rover: str) -> mujoco.MjSpec:
+    """The rover's shipped scene as parsed from its MJCF, once per process (callers edit a copy).
+
+    Parsing the file costs about 20 times a copy, and every loop (every env reset) builds a model.
+    """
+    return mujoco.MjSpec.from_file(str(asset_path(SCENES[rover])))
+
+
 def build_spec(
     terrain: Terrain | None = None,
     physics: PhysicsSettings | None = None,
@@ -111,7 +121,7 @@ def build_spec(
     check_servo_gain_scale(servo_gain_scale)
     if rover == "rocker-bogie" and actuation != "passive":
         raise ValueError("the rocker-bogie has no actuated links: only passive actuation applies")
-    spec = mujoco.MjSpec.from_file(str(asset_path(SCENES[rover])))
+    spec = _scene_spec(rover).copy()
 
     spec.option.timestep = physics.timestep
     spec.option.integrator = {

@@ -59,7 +59,9 @@ WHEEL_PAIRS = ("front", "middle", "rear")
 
 def crossed(sim: RoverSim) -> bool:
     """Whether every wheel is past the terrain's finish line (for a step: on top, past the face)."""
-    return bool(np.all(sim.wheel_positions()[:, 0] > sim.finish_x()))
+    finish = sim.finish_x()
+    # Six Python floats: cheaper than a numpy reduction every step; a NaN compares False, as in numpy.
+    return all(x > finish for x in sim.wheel_positions()[:, 0].tolist())
 
 
 def flipped(pitch: float, roll: float) -> bool:
