@@ -106,6 +106,20 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
     rows = np.full((n_max, len(TRACE_COLUMNS)), np.nan)
     qpos = np.zeros((n_max, sim.model.nq))
     col = {name: i for i, name in enumerate(TRACE_COLUMNS)}
+    # Every column's index as a local, looked up once (a dict look-up per column per step adds up).
+    c_t, c_x, c_z, c_speed = col["t"], col["x"], col["z"], col["speed"]
+    c_pitch, c_roll, c_yaw, c_rate = col["pitch_true"], col["roll_true"], col["yaw_true"], col["pitch_rate_true"]
+    c_pitch_est, c_roll_est, c_vacc = col["pitch_est"], col["roll_est"], col["vertical_accel"]
+    c_links, c_cmds = slice(col["link_rl"], col["link_fr"] + 1), slice(col["cmd_rl"], col["cmd_fr"] + 1)
+    c_torques, c_rates = slice(col["torque_rl"], col["torque_fr"] + 1), slice(col["rate_rl"], col["rate_fr"] + 1)
+    c_contacts = slice(col["contact_fl"], col["contact_rr"] + 1)
+    c_closure, c_ctrl = col["closure_violation"], col["ctrl_time"]
+    c_front, c_middle, c_rear = col["front_axle_x"], col["middle_axle_x"], col["rear_axle_x"]
+    c_dist_est, c_h_est = col["distance_est"], col["height_est"]
+    c_dist_true, c_h_true = col["distance_true"], col["height_true"]
+    no_cmd = np.full(4, np.nan)
+    # Exact perception hands the controller the map's own distance and height: the truth columns are those.
+    exact = loop.perception.spec.exact
     cross_index: int | None = None
     outcome = ""
     finish = sim.finish_x()
@@ -121,30 +135,30 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         truth = loop.truth()
         pos = sim.chassis_position()
         vel = sim.chassis_velocity()
-        _, _, yaw = sim.chassis_pitch_roll_yaw()
-        wheels = sim.wheel_positions()
-        cmd = targets if targets is not None else np.full(4, np.nan)
+        yaw = sim.chassis_pitch_roll_yaw()[2]  # cached with the pitch and roll the truth just read
+        wx = sim.wheel_positions()[:, 0].tolist()  # order FL, ML, RL, FR, MR, RR
+        vz = float(vel[2])
         row = rows[n]
-        row[col["t"]] = sim.time
-        row[col["x"]], row[col["z"]] = pos[0], pos[2]
-        row[col["speed"]] = vel[0]
-        row[col["pitch_true"]], row[col["roll_true"]], row[col["yaw_true"]] = truth.pitch, truth.roll, yaw
-        row[col["pitch_est"]], row[col["roll_est"]] = obs.pitch, obs.roll
-        row[col["pitch_rate_true"]] = truth.pitch_rate
-        row[col["vertical_accel"]] = (vel[2] - prev_vz) / dt
-        prev_vz = float(vel[2])
-        row[col["link_rl"] : col["link_fr"] + 1] = obs.link_angles
-        row[col["cmd_rl"] : col["cmd_fr"] + 1] = cmd
-        row[col["torque_rl"] : col["torque_fr"] + 1] = sim.link_torques()
-        row[col["rate_rl"] : col["rate_fr"] + 1] = obs.link_rates
-        row[col["contact_fl"] : col["contact_rr"] + 1] = sim.wheel_contacts()
-        row[col["closure_violation"]] = sim.closure_violation()
-        row[col["ctrl_time"]] = ctrl_time
-        row[col["front_axle_x"]] = max(wheels[0, 0], wheels[3, 0])
-        row[col["middle_axle_x"]] = max(wheels[1, 0], wheels[4, 0])
-        row[col["rear_axle_x"]] = max(wheels[2, 0], wheels[5, 0])
-        row[col["distance_est"]], row[col["height_est"]] = obs.distance, obs.obstacle_height
-        row[col["distance_true"]], row[col["height_true"]] = loop.terrain_truth()
+        row[c_t] = sim.time
+        row[c_x], row[c_z] = pos[0], pos[2]
+        row[c_speed] = vel[0]
+        row[c_pitch], row[c_roll], row[c_yaw] = truth.pitch, truth.roll, yaw
+        row[c_pitch_est], row[c_roll_est] = obs.pitch, obs.roll
+        row[c_rate] = truth.pitch_rate
+        row[c_vacc] = (vz - prev_vz) / dt
+        prev_vz = vz
+        row[c_links] = obs.link_angles
+        row[c_cmds] = targets if targets is not None else no_cmd
+        row[c_torques] = sim.link_torques()
+        row[c_rates] = obs.link_rates
+        row[c_contacts] = sim.wheel_contacts()
+        row[c_closure] = sim.closure_violation()
+        row[c_ctrl] = ctrl_time
+        row[c_front] = max(wx[0], wx[3])
+        row[c_middle] = max(wx[1], wx[4])
+        row[c_rear] = max(wx[2], wx[5])
+        row[c_dist_est], row[c_h_est] = obs.distance, obs.obstacle_height
+        row[c_dist_true], row[c_h_true] = (obs.distance, obs.obstacle_height) if exact else loop.terrain_truth()
         qpos[n] = sim.data.qpos
         if rules.flipped(truth.pitch, truth.roll):
             outcome = "flipped"
@@ -152,7 +166,7 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         if sim.overturned():
             outcome = "overturned"
             break
-        if cross_index is None and bool(np.all(wheels[:, 0] > finish)):
+        if cross_index is None and all(x > finish for x in wx):
             cross_index = n
         if cross_index is not None and n - cross_index >= settle_steps:
             break
