@@ -76,7 +76,8 @@ class Observation:
             [math.degrees(self.pitch), math.degrees(self.roll), self.distance, 100.0 * self.obstacle_height],
             dtype=np.float32,
         )
-        return np.clip(v, -OBS_BOUND, OBS_BOUND)
+        # maximum/minimum in place: np.clip's values (NaN kept) without its dispatch, every env step.
+        return np.minimum(np.maximum(v, -OBS_BOUND, out=v), OBS_BOUND, out=v)
 
 
 def observation_size(mode: str) -> int:
