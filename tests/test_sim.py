@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from suspension.settings import SettingsError
-from suspension.sim.physics import PhysicsSettings
 from suspension.sim import scene
+from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import RoverSim, SimulationError, euler_from_xmat
 from suspension.sim.scene import build_model
 from suspension.sim.terrain import StepTerrain
