@@ -76,11 +76,14 @@ Known limit: a turn-on accelerometer bias tilts the measured gravity and is
 not observable from these states (about 0.06 deg per mg); it sets the floor
 of the steady-state error.
 
-Cost: one call each of filterpy's functional ``predict`` and ``update`` per
-sample, on preallocated ``F``, ``B``, ``Q``, ``H``, ``R``. The functional forms do
-the same arithmetic as ``KalmanFilter.predict``/``update`` (the same products in
-the same order, so the same numbers bit for bit) without the class's per-call
-bookkeeping (copies of prior and posterior, a deep copy of ``z``). A control
+Cost: per sample, one call of filterpy's functional ``predict`` on preallocated
+``F``, ``B``, ``Q``, and filterpy's ``update`` arithmetic for ``H = [I_2 0]``
+(:meth:`AttitudeKalmanFilter._correct`): the products by ``H`` only select
+entries, so they are slices, and every other operation is filterpy's on the
+same operands (the same numbers bit for bit, tested against filterpy's
+``update`` and its ``KalmanFilter`` object) without its per-call checks and
+its identity and selection products (about a fifth of the filter's time). The
+accelerometer's departure window keeps its maximum incrementally. A control
 period's samples go through :meth:`AttitudeKalmanFilter.update_many`, which
 builds one :class:`~suspension.estimation.base.Estimate` for the last sample
 only (see ``benchmarks/estimation.py`` and ``benchmarks/sim_speed.py``).
@@ -94,7 +97,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from filterpy.kalman import predict, update
+from filterpy.kalman import predict
 from scipy.stats import chi2
 
 from suspension.estimation.base import Array, Estimate, ImuSample, euler_rates, imu_rows
@@ -205,11 +208,15 @@ class AttitudeKalmanFilter:
         self.H = np.hstack([np.eye(2), np.zeros((2, 3))])
         """Measurement matrix ``[I_2 0]``."""
         self._F = np.eye(5)
+        self._eye_cols = np.eye(5)[:, :2]
+        self._i_kh = np.eye(5)  # I - K H: its last three columns are the identity's for H = [I_2 0]
+        self._i_kh_cols = self._i_kh[:, :2]
         self._B = np.zeros((5, 3))
         self._Q = np.zeros((5, 5))
         self._R = np.eye(2) * self.r_sensor
         self._M = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
         self._MT = self._M.T
+        self._MMT = np.zeros((2, 2))  # M M^T, refilled in place every sample
         self._B_top = self._B[:2, :]
         self._F_top = self._F[:2, 2:]
         self._Q_top = self._Q[:2, :2]
@@ -238,7 +245,7 @@ class AttitudeKalmanFilter:
     def _set_model(self, dt: float) -> None:
         """Fill F, B and Q in place for the current estimate and ``dt``."""
         x = self.x
-        pitch, roll = float(x[0, 0]), float(x[1, 0])
+        pitch, roll = x.item(0), x.item(1)  # Python floats straight from the array (no numpy scalars)
         sr, cr = math.sin(roll), math.cos(roll)
         tn = math.tan(-pitch)
         m = self._M
@@ -247,7 +254,8 @@ class AttitudeKalmanFilter:
         # In place through views of F, B and Q (the same products as dt * m etc., without temporaries).
         np.multiply(m, dt, out=self._B_top)
         np.multiply(m, -dt, out=self._F_top)
-        np.multiply(m @ self._MT, dt * self._gyro_var, out=self._Q_top)
+        mmt = np.matmul(m, self._MT, out=self._MMT)
+        np.multiply(mmt, dt * self._gyro_var, out=self._Q_top)
         if dt != self._model_dt:
             # The bias block depends on dt alone: refill it only when the sample interval changes.
             q_b = dt * self.bias_walk**2
@@ -260,9 +268,15 @@ class AttitudeKalmanFilter:
         z0, z1 = tilt_from_accel(ax, ay, az)
         dep = max(abs(math.sqrt(ax * ax + ay * ay + az * az) - GRAVITY) - self.deadband, 0.0)
         hist = self._history
-        hist[self._slot] = dep
-        self._slot = (self._slot + 1) % len(hist)
-        self._departure = max(hist)
+        slot = self._slot
+        evicted = hist[slot]
+        hist[slot] = dep
+        self._slot = slot + 1 if slot + 1 < len(hist) else 0
+        # The window's maximum, kept incrementally: a full scan only when the sample leaving it was the maximum.
+        if dep >= self._departure:
+            self._departure = dep
+        elif evicted == self._departure:
+            self._departure = max(hist)
         ratio = self._departure / GRAVITY
         if ratio >= 1.0:
             # A non-gravitational acceleration as large as g can point the reading anywhere.
@@ -271,13 +285,13 @@ class AttitudeKalmanFilter:
         motion = self.settings.departure_gain * ratio / math.sqrt(1.0 - ratio * ratio)
         r = self.r_sensor + motion * motion
         p = self.P
-        x0, x1 = float(self.x[0, 0]), float(self.x[1, 0])
+        x0, x1 = self.x.item(0), self.x.item(1)
         # Innovations wrapped to (-pi, pi] (roll reads +-180 deg upside down); filterpy forms z - Hx itself.
         y0 = _wrap(z0 - x0)
         y1 = _wrap(z1 - x1)
         z[0, 0], z[1, 0] = x0 + y0, x1 + y1
         # Huber-type robust weight: scale S so that the innovation sits on the gate.
-        s00, s01, s11 = float(p[0, 0]) + r, float(p[0, 1]), float(p[1, 1]) + r
+        s00, s01, s11 = p.item(0, 0) + r, p.item(0, 1), p.item(1, 1) + r
         det = s00 * s11 - s01 * s01
         m2 = (s11 * y0 * y0 - 2.0 * s01 * y0 * y1 + s00 * y1 * y1) / det
         excess = m2 / self._gate2 - 1.0
@@ -300,14 +314,35 @@ class AttitudeKalmanFilter:
             self.P_prior = self.P
         self._started = True
         if self._set_measurement(ax, ay, az):
-            self.x, self.P = update(self.x, self.P, self._z, self._R, self.H)
+            self.x, self.P = self._correct()
+
+    def _correct(self) -> tuple[Array, Array]:
+        """The arithmetic of filterpy's ``update(x, P, z, R, H)`` for ``H = [I_2 0]``, without the products by ``H``.
+
+        ``H x``, ``H P H^T``, ``P H^T`` and ``K H`` only select entries (each a sum of
+        one entry and exact zeros), so they are read as slices; every other step is
+        filterpy's own operation on the same operands in the same layout (the
+        inverse of ``S`` through ``np.linalg.inv``, the Joseph form), so the numbers
+        are the same bit for bit (``tests/test_estimation.py`` checks it against
+        filterpy's ``KalmanFilter`` object and its functional ``update``).
+        """
+        x, p, r = self.x, self.P, self._R
+        y = self._z - x[:2]
+        s = p[:2, :2] + r
+        k = np.dot(np.ascontiguousarray(p[:, :2]), np.linalg.inv(s))
+        x = x + np.dot(k, y)
+        i_kh = self._i_kh
+        np.subtract(self._eye_cols, k, out=self._i_kh_cols)
+        p = np.dot(np.dot(i_kh, p), i_kh.T) + np.dot(np.dot(k, r), k.T)
+        return x, p
 
     def _estimate(self, gx: float, gy: float, gz: float) -> Estimate:
         """The estimate after the latest sample, whose gyro read ``(gx, gy, gz)``."""
         x = self.x.ravel().tolist()
         pitch, roll = x[0], x[1]
         pitch_rate, roll_rate = euler_rates((gx - x[2], gy - x[3], gz - x[4]), pitch, roll)
-        return Estimate(pitch, roll, pitch_rate, roll_rate, self.P[:2, :2].copy())
+        # A view, not a copy: filterpy returns a new P each sample and nothing writes into an old one.
+        return Estimate(pitch, roll, pitch_rate, roll_rate, self.P[:2, :2])
 
     def update(self, sample: ImuSample) -> Estimate:
         """Predict with the gyro over ``sample.dt``, correct with the accelerometer tilt."""
