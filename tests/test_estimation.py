@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from filterpy.kalman import predict
 from scipy.linalg import solve_discrete_are
 
 from suspension.estimation.base import Estimate, Estimator, ImuSample, update_many
@@ -320,29 +319,6 @@ def test_functional_filterpy_steps_equal_the_kalman_filter_object_bit_for_bit(pr
         assert np.array_equal(a.covariance, b.covariance)
     assert np.array_equal(fast.x, ref.x) and np.array_equal(fast.P, ref.P)
     assert skipped > 0 and gated > 0  # both guards were exercised
-
-
-@pytest.mark.parametrize("preset", ["bmi088", "mpu6050"])
-def test_correction_is_filterpys_update_byte_for_byte(preset: str) -> None:
-    """The slim correction gives filterpy's functional ``update`` exactly, signs of zeros included."""
-    from filterpy.kalman import update
-
-    kf = AttitudeKalmanFilter(spec(preset), HZ)
-    compared = 0
-    for row in _hard_imu(1500, seed=2):
-        gx, gy, gz, ax, ay, az = row.tolist()
-        if kf._started:
-            kf._set_model(DT)
-            kf._u[:, 0] = (gx, gy, gz)
-            kf.x, kf.P = predict(kf.x, kf.P, kf._F, kf._Q, kf._u, kf._B)
-        kf._started = True
-        if kf._set_measurement(ax, ay, az):
-            want = update(kf.x, kf.P, kf._z, kf._R, kf.H)
-            got = kf._correct()
-            assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()
-            kf.x, kf.P = want
-            compared += 1
-    assert compared > 500  # most rows; the rest are impacts the filter skips
 
 
 def test_update_many_equals_update_per_sample() -> None:

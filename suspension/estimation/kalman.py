@@ -76,14 +76,11 @@ Known limit: a turn-on accelerometer bias tilts the measured gravity and is
 not observable from these states (about 0.06 deg per mg); it sets the floor
 of the steady-state error.
 
-Cost: per sample, one call of filterpy's functional ``predict`` on preallocated
-``F``, ``B``, ``Q``, and filterpy's ``update`` arithmetic for ``H = [I_2 0]``
-(:meth:`AttitudeKalmanFilter._correct`): the products by ``H`` only select
-entries, so they are slices, and every other operation is filterpy's on the
-same operands (the same numbers bit for bit, tested against filterpy's
-``update`` and its ``KalmanFilter`` object) without its per-call checks and
-its identity and selection products (about a fifth of the filter's time). The
-accelerometer's departure window keeps its maximum incrementally. A control
+Cost: one call each of filterpy's functional ``predict`` and ``update`` per
+sample, on preallocated ``F``, ``B``, ``Q``, ``H``, ``R``. The functional forms do
+the same arithmetic as ``KalmanFilter.predict``/``update`` (the same products in
+the same order, so the same numbers bit for bit) without the class's per-call
+bookkeeping (copies of prior and posterior, a deep copy of ``z``). A control
 period's samples go through :meth:`AttitudeKalmanFilter.update_many`, which
 builds one :class:`~suspension.estimation.base.Estimate` for the last sample
 only (see ``benchmarks/estimation.py`` and ``benchmarks/sim_speed.py``).
@@ -97,7 +94,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from filterpy.kalman import predict
+from filterpy.kalman import predict, update
 from scipy.stats import chi2
 
 from suspension.estimation.base import Array, Estimate, ImuSample, euler_rates, imu_rows
@@ -208,9 +205,6 @@ class AttitudeKalmanFilter:
         self.H = np.hstack([np.eye(2), np.zeros((2, 3))])
         """Measurement matrix ``[I_2 0]``."""
         self._F = np.eye(5)
-        self._eye_cols = np.eye(5)[:, :2]
-        self._i_kh = np.eye(5)  # I - K H: its last three columns are the identity's for H = [I_2 0]
-        self._i_kh_cols = self._i_kh[:, :2]
         self._B = np.zeros((5, 3))
         self._Q = np.zeros((5, 5))
         self._R = np.eye(2) * self.r_sensor
@@ -314,27 +308,7 @@ class AttitudeKalmanFilter:
             self.P_prior = self.P
         self._started = True
         if self._set_measurement(ax, ay, az):
-            self.x, self.P = self._correct()
-
-    def _correct(self) -> tuple[Array, Array]:
-        """The arithmetic of filterpy's ``update(x, P, z, R, H)`` for ``H = [I_2 0]``, without the products by ``H``.
-
-        ``H x``, ``H P H^T``, ``P H^T`` and ``K H`` only select entries (each a sum of
-        one entry and exact zeros), so they are read as slices; every other step is
-        filterpy's own operation on the same operands in the same layout (the
-        inverse of ``S`` through ``np.linalg.inv``, the Joseph form), so the numbers
-        are the same bit for bit (``tests/test_estimation.py`` checks it against
-        filterpy's ``KalmanFilter`` object and its functional ``update``).
-        """
-        x, p, r = self.x, self.P, self._R
-        y = self._z - x[:2]
-        s = p[:2, :2] + r
-        k = np.dot(np.ascontiguousarray(p[:, :2]), np.linalg.inv(s))
-        x = x + np.dot(k, y)
-        i_kh = self._i_kh
-        np.subtract(self._eye_cols, k, out=self._i_kh_cols)
-        p = np.dot(np.dot(i_kh, p), i_kh.T) + np.dot(np.dot(k, r), k.T)
-        return x, p
+            self.x, self.P = update(self.x, self.P, self._z, self._R, self.H)
 
     def _estimate(self, gx: float, gy: float, gz: float) -> Estimate:
         """The estimate after the latest sample, whose gyro read ``(gx, gy, gz)``."""
