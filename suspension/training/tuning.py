@@ -1,20 +1,38 @@
 """Rerunnable tuning of the PID's gains and pose schedule on simulated traversals.
 
-Procedure (``python -m suspension.training.tuning pid``):
+Procedure (``python -m suspension.training.tuning pid [--protocol field]``):
 
-1. Training scenarios only: step heights drawn from the 25-32 cm training
-   range but never the evaluation heights (default 0.26, 0.29, 0.31 m) and
-   episode seeds from 1000 up (evaluation uses seeds 0..N).
+1. Training worlds only: episode seeds from the train split
+   (:data:`suspension.task.splits.TRAIN`, 1000-9999; every reported number uses
+   test seeds 0..999) and step heights in the 25-32 cm range. ``--protocol``
+   says what a seed's world is (:mod:`suspension.task.protocol`):
+
+   * ``paper`` (the default, so the commands recorded before ``--protocol``
+     existed still reproduce): the paper's world, where only the IMU noise
+     differs between seeds, so a training episode differs from an evaluation
+     episode by its height alone; its heights default to 0.26, 0.29 and 0.31 m,
+     never the evaluation heights (0.25/0.28/0.32), with seed 1000.
+   * ``field``: each episode runs on ``protocol.world(Scenario(height), seed)``,
+     a world of its own (friction, payload, approach, face yaw, edge rounding,
+     servo gain scatter, IMU mount, lidar perception), so a training seed's
+     0.32 m step is not any evaluation world; defaults: heights 0.32, 0.29 and
+     0.26 m x train seeds 1000-1007 (:data:`FIELD_TRAIN_HEIGHTS`,
+     :data:`FIELD_TRAIN_SEEDS`: 24 episodes a trial).
 2. Cost of a parameter vector: mean peak |pitch| (deg) over the training
-   episodes plus half the worst one, plus 50 per episode that does not cross.
+   episodes plus half the worst one, plus 50 per episode that does not cross
+   (a diverged simulation counts as a failure with a 60 deg peak).
 3. Search: optuna's TPE sampler, seeded and sequential, so the same command
    gives the same settings bit for bit. Its first trial is the starting YAML
    (``configs/pid_start.yaml``: the schedule that first crossed the step; or
    ``configs/mpc_start.yaml``); the others are drawn within each parameter's
    range (:data:`PID_RANGE`, :data:`MPC_TUNED`). The study is stored in an
-   SQLite file (``--study``, default ``runs/tuning/<controller>_study.db``), so an interrupted or
-   shorter search is resumed by rerunning the command: trials already in the
-   study count towards ``--budget``.
+   SQLite file (``--study``, default ``runs/tuning/<controller>_study.db`` on
+   ``paper``, ``runs/tuning/<controller>_field_study.db`` on ``field``), so an
+   interrupted or shorter search is resumed by rerunning the command: trials
+   already in the study count towards ``--budget``. The study records its
+   training set and refuses to resume under another one.
+   ``--prune`` stops a trial as soon as its cost must exceed the best so far
+   (a lower bound after each episode, :func:`_cost`).
 4. The best vector is written as YAML (``--out``) with a header recording the
    command, the training set and the final cost.
 
@@ -33,8 +51,9 @@ reference) came from::
 
     python -m suspension.training.tuning mpc --budget 80 --seed 0
 
-The shipped ``configs/pid.yaml`` predates the optuna search: it was written by
-the (1+1) evolution strategy this module used before (``--budget 150 --seed 0``).
+The shipped ``configs/pid.yaml`` came from the field protocol's training worlds,
+its search started from ``configs/pid_paper.yaml`` (the paper-protocol tuning
+it replaced); its header records the command.
 """
 
 from __future__ import annotations
@@ -57,7 +76,12 @@ from suspension.settings import to_dict
 TRAIN_HEIGHTS = (0.26, 0.29, 0.31)
 """Default training step heights, m (inside 25-32 cm, not the evaluation heights)."""
 TRAIN_SEED = 1000
-"""First training seed (evaluation uses 0..N)."""
+"""The paper protocol's training seed (the first of the train split; evaluation uses 0..N)."""
+FIELD_TRAIN_HEIGHTS = (0.32, 0.29, 0.26)
+"""The field protocol's default training heights, m (each seed's world differs from every test world;
+tallest first, so a pruned trial stops soonest)."""
+FIELD_TRAIN_SEEDS = tuple(range(1000, 1008))
+"""The field protocol's default training seeds (train split): eight worlds per height."""
 START_CONFIG = CONFIG_DIR / "pid_start.yaml"
 """The hand-made schedule the PID search starts from."""
 MPC_START_CONFIG = CONFIG_DIR / "mpc_start.yaml"
@@ -79,7 +103,7 @@ MPC_TUNED: dict[str, tuple[float, float, bool]] = {
     "bias_decay": (0.0, 1.0, False),
 }
 """MPC settings the search moves: name -> (low, high, log-scaled)."""
-PID_RANGE = {"kp": (0.0, 0.3), "ki": (0.0, 1.0), "kd": (0.0, 0.3), "gain_knots": (0.0, 3.0), "ff_deg": (-37.0, 37.0)}
+PID_RANGE = {"kp": (0.0, 0.3), "ki": (0.0, 1.0), "kd": (0.0, 0.3), "gain_knots": (-3.0, 3.0), "ff_deg": (-37.0, 37.0)}
 """PID search ranges: the pitch loop's gains, the gain-schedule knots, the feedforward knots (deg)."""
 
 
@@ -123,32 +147,68 @@ def _build(settings: Any) -> Any:
 
 
 def training_cost(
-    settings: Any, heights: Sequence[float] = TRAIN_HEIGHTS, seeds: Sequence[int] = (TRAIN_SEED,)
+    settings: Any,
+    heights: Sequence[float] = TRAIN_HEIGHTS,
+    seeds: Sequence[int] = (TRAIN_SEED,),
+    protocol: str = "paper",
 ) -> tuple[float, list[float], int]:
-    """Cost of PID settings on the training episodes.
+    """Cost of PID or MPC settings on the training episodes (every height x every seed).
+
+    Args:
+        settings: The controller's settings.
+        heights: Step heights, m.
+        seeds: Episode seeds (train split).
+        protocol: A protocol name or YAML (:func:`suspension.task.protocol.load`): episode ``seed``
+            runs on ``protocol.world(Scenario(step_height=h), seed)``.
 
     Returns:
         (cost, peak pitch of every episode in deg, number of failures).
     """
+    cost, peaks, fails, _ = _cost(settings, heights, seeds, protocol)
+    return cost, peaks, fails
+
+
+def _cost(
+    settings: Any, heights: Sequence[float], seeds: Sequence[int], protocol: str, stop_above: float | None = None
+) -> tuple[float, list[float], int, bool]:
+    """:func:`training_cost`, stopped as soon as the cost must exceed ``stop_above``.
+
+    After ``k`` of ``n`` episodes the cost is at least ``sum(peaks) / n + max(peaks) / 2 + 50 fails``
+    (the episodes still to run add a peak of 0 at best), so a candidate whose bound is already above
+    the best cost found cannot become the best: it is stopped there.
+
+    Returns:
+        (the cost, or the bound when stopped; the peaks run; the failures among them; complete).
+    """
     from suspension.evaluation.harness import run_episode
     from suspension.task import Scenario, build_loop
+    from suspension.task import protocol as protocols
 
+    proto = protocols.load(protocol)
     peaks: list[float] = []
     fails = 0
+    total = len(heights) * len(seeds)
     for h in heights:
-        scenario = Scenario(step_height=h)
+        base = Scenario(step_height=h)
         ctrl = _build(settings)
-        loop = build_loop(scenario, ctrl.actuation)
+        loop = build_loop(base, ctrl.actuation)
         for seed in seeds:
             try:
+                scenario = proto.world(base, seed)
+                if scenario is not base:  # a world of its own: its own plant, terrain and sensors
+                    loop = build_loop(scenario, ctrl.actuation, seed)
                 ep = run_episode(ctrl, scenario, seed, loop)
                 peaks.append(float(ep.metrics["peak_pitch_deg"]))
                 fails += 0 if ep.metrics["success"] else 1
             except Exception:  # a diverged simulation is a failed candidate, not a crash of the search
                 peaks.append(60.0)
                 fails += 1
+            if stop_above is not None and len(peaks) < total:
+                bound = float(math.fsum(peaks) / total + 0.5 * max(peaks) + FAIL_PENALTY * fails)
+                if bound > stop_above:
+                    return bound, peaks, fails, False
     cost = float(np.mean(peaks) + 0.5 * np.max(peaks) + FAIL_PENALTY * fails)
-    return cost, peaks, fails
+    return cost, peaks, fails, True
 
 
 def tune(
@@ -158,6 +218,8 @@ def tune(
     seed: int,
     heights: Sequence[float] = TRAIN_HEIGHTS,
     seeds: Sequence[int] = (TRAIN_SEED,),
+    protocol: str = "paper",
+    prune: bool = False,
     study_path: Path | None = None,
     verbose: bool = True,
 ) -> tuple[Any, float]:
@@ -169,42 +231,66 @@ def tune(
         seed: The sampler's seed.
         heights: Training step heights, m.
         seeds: Training episode seeds.
+        protocol: The protocol whose worlds the seeds draw (:func:`training_cost`).
+        prune: Stop a trial once its cost must exceed the best so far (:func:`_cost`); it is stored as
+            pruned, its bound reported as its last intermediate value. A stopped trial could not have
+            been the best, but the sampler learns less about bad regions, so the search differs from
+            an unpruned one (both are deterministic).
         study_path: SQLite file holding the study (``None``: in memory).
         verbose: Print every improvement.
 
     Returns:
         The best settings and their cost.
+
+    Raises:
+        SettingsError: If the stored study was run on another training set.
     """
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = f"sqlite:///{study_path}" if study_path is not None else None
+    from suspension.settings import SettingsError
+
     kind = "pid" if isinstance(base, PIDSettings) else "mpc"
+    # The paper study keeps its pre-protocol name, so its stored studies still resume.
+    name = f"{kind}-seed{seed}" if protocol == "paper" else f"{kind}-{Path(protocol).stem}-seed{seed}"
     study = optuna.create_study(
-        study_name=f"{kind}-seed{seed}",
+        study_name=name,
         storage=storage,
         load_if_exists=True,
         direction="minimize",
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=10, multivariate=True),
     )
-    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    training = {"protocol": protocol, "heights": [float(h) for h in heights], "seeds": [int(s) for s in seeds]}
+    stored = study.user_attrs.get("training")
+    if stored is not None and stored != training:
+        raise SettingsError(
+            f"study {study_path} ({name}) was run on {stored}, not {training}: pass another --study or --seed"
+        )
+    study.set_user_attr("training", training)
+    finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    done = [t for t in study.trials if t.state in finished]
     if not study.trials:
         study.enqueue_trial(_start_params(base))
     t0 = time.perf_counter()
 
     def objective(trial: Any) -> float:
         cand = _suggest(trial, base)
-        f, peaks, fails = training_cost(cand, heights, seeds)
+        values = [t.value for t in study.trials if t.value is not None and t.state == optuna.trial.TrialState.COMPLETE]
+        f, peaks, fails, complete = _cost(cand, heights, seeds, protocol, min(values) if prune and values else None)
         trial.set_user_attr("peaks", [round(p, 3) for p in peaks])
         trial.set_user_attr("fails", fails)
         if verbose:
-            best = min([f] + [t.value for t in study.trials if t.value is not None])
-            mark = "*" if f <= best else " "
+            mark = "*" if complete and f <= min([f, *values]) else " "
+            what = "cost" if complete else f"stopped after {len(peaks)} episodes, cost >="
             print(
-                f"{mark}[{trial.number + 1}/{budget}, {time.perf_counter() - t0:.0f} s] cost {f:.3f} "
+                f"{mark}[{trial.number + 1}/{budget}, {time.perf_counter() - t0:.0f} s] {what} {f:.3f} "
                 f"peaks {np.round(peaks, 2).tolist()} fails {fails}",
                 flush=True,
             )
+        if not complete:
+            trial.report(f, step=len(peaks))
+            raise optuna.TrialPruned()
         return f
 
     remaining = max(0, budget - len(done))
@@ -228,26 +314,59 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("controller", choices=["pid", "mpc"], help="what to tune")
     p.add_argument("--budget", type=int, default=80, help="trials in the study (default 80)")
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
-    p.add_argument("--heights", type=float, nargs="+", default=list(TRAIN_HEIGHTS), help="training step heights, m")
-    p.add_argument("--train-seeds", type=int, nargs="+", default=[TRAIN_SEED], help="training episode seeds (>= 1000)")
+    p.add_argument(
+        "--protocol",
+        default="paper",
+        help="the worlds the training seeds draw: paper (default), field, or a protocol YAML",
+    )
+    p.add_argument(
+        "--heights",
+        type=float,
+        nargs="+",
+        help="training step heights, m, 0.25 to 0.32 (default: paper 0.26 0.29 0.31; field 0.32 0.29 0.26)",
+    )
+    p.add_argument(
+        "--train-seeds",
+        type=int,
+        nargs="+",
+        help="training episode seeds, train split 1000-9999 (default: paper 1000; field 1000-1007)",
+    )
+    p.add_argument(
+        "--prune",
+        action="store_true",
+        help="stop a trial once its cost must exceed the best so far (same best trial, much faster search)",
+    )
     p.add_argument("--start", type=Path, help="starting YAML (default: configs/pid_start.yaml, configs/mpc_start.yaml)")
     p.add_argument("--out", type=Path, help="output YAML (default: configs/pid.yaml, configs/mpc.yaml)")
     p.add_argument(
         "--study", type=Path, help="optuna study, SQLite (a rerun resumes it; default: runs/tuning/CONTROLLER_study.db)"
     )
     args = p.parse_args(argv)
-    if args.budget < 0:
-        p.error(f"--budget={args.budget} is out of range: allowed 0 or more")
-    for h in args.heights:
-        if not 0.25 <= h <= 0.32:
-            p.error(f"--heights value {h} is out of range: training heights lie in 0.25 to 0.32 m")
-    for s in args.train_seeds:
-        if s < 1000:
-            p.error(f"--train-seeds value {s} is out of range: training seeds are 1000 or more (0..N evaluate)")
     from suspension.controllers.mpc import DEFAULT_CONFIG as MPC_CONFIG
     from suspension.controllers.mpc import MPCSettings
     from suspension.outputs import OutputError, check_writable
     from suspension.settings import SettingsError
+    from suspension.task import protocol as protocols
+    from suspension.task import splits
+
+    if args.budget < 0:
+        p.error(f"--budget={args.budget} is out of range: allowed 0 or more")
+    try:
+        protocols.load(args.protocol)
+    except SettingsError as exc:
+        p.error(f"--protocol: {exc}")
+    field_like = args.protocol != "paper"
+    if args.heights is None:
+        args.heights = list(FIELD_TRAIN_HEIGHTS if field_like else TRAIN_HEIGHTS)
+    if args.train_seeds is None:
+        args.train_seeds = list(FIELD_TRAIN_SEEDS if field_like else (TRAIN_SEED,))
+    for h in args.heights:
+        if not 0.25 <= h <= 0.32:
+            p.error(f"--heights value {h} is out of range: training heights lie in 0.25 to 0.32 m")
+    try:
+        splits.check(args.train_seeds, splits.TRAIN, "--train-seeds value")
+    except SettingsError as exc:
+        p.error(f"{exc}")
 
     cls: Any = PIDSettings if args.controller == "pid" else MPCSettings
     start = args.start or (START_CONFIG if args.controller == "pid" else MPC_START_CONFIG)
@@ -258,20 +377,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, SettingsError, OutputError) as exc:
         p.error(f"{exc}")
     # Never beside the packaged YAML: the study is a work file, and a stale one would be resumed.
-    study = args.study or Path("runs") / "tuning" / f"{args.controller}_study.db"
+    tag = "" if args.protocol == "paper" else f"_{Path(args.protocol).stem}"
+    study = args.study or Path("runs") / "tuning" / f"{args.controller}{tag}_study.db"
     try:
         check_writable(study, directory=False)
     except OutputError as exc:
         p.error(f"{exc}")
     study.parent.mkdir(parents=True, exist_ok=True)  # input validated: the run may create its work files now
-    best, _ = tune(
-        base, budget=args.budget, seed=args.seed, heights=args.heights, seeds=args.train_seeds, study_path=study
-    )
-    final, peaks, fails = training_cost(best, args.heights, args.train_seeds)
+    try:
+        best, _ = tune(
+            base,
+            budget=args.budget,
+            seed=args.seed,
+            heights=args.heights,
+            seeds=args.train_seeds,
+            protocol=args.protocol,
+            prune=args.prune,
+            study_path=study,
+        )
+    except SettingsError as exc:
+        p.error(f"{exc}")
+    final, peaks, fails = training_cost(best, args.heights, args.train_seeds, args.protocol)
+    start_arg = (f" --start {args.start}" if args.start else "") + (" --prune" if args.prune else "")
     header = (
         f"{args.controller.upper()} settings, written by\n"
-        f"  python -m suspension.training.tuning {args.controller} --budget {args.budget} --seed {args.seed} "
-        f"--heights {' '.join(str(h) for h in args.heights)} --train-seeds {' '.join(map(str, args.train_seeds))}\n"
+        f"  python -m suspension.training.tuning {args.controller} --protocol {args.protocol} --budget {args.budget} "
+        f"--seed {args.seed}{start_arg} --heights {' '.join(str(h) for h in args.heights)} "
+        f"--train-seeds {' '.join(map(str, args.train_seeds))}\n"
         f"optuna study {study}\n"
         f"training cost {final:.3f}, peak pitch {', '.join(f'{v:.2f}' for v in peaks)} deg, failures {fails}"
     )
