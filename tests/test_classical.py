@@ -126,6 +126,78 @@ def test_pid_levels_a_tilted_chassis_on_flat_ground() -> None:
     np.testing.assert_allclose(up, -down, atol=1e-12)
     assert np.all(np.abs(up) <= LINK_LIMIT)
     assert up[2] * up[0] < 0.0  # front and rear links move against each other
+    # Front up-angle against rear down-angle lowers the nose (pid.py's docstring, Signs).
+    assert up[2] > 0.0 > up[0] and up[3] > 0.0 > up[1]
+
+
+@pytest.mark.parametrize("axis, mount", [("pitch", (2.0, 0.0)), ("pitch", (-2.0, 0.0)), ("roll", (0.0, 2.0))])
+def test_pid_attitude_feedback_levels_what_it_measures(axis: str, mount: tuple[float, float]) -> None:
+    """An IMU mount tilted on flat ground: the shipped loops move the estimated attitude towards zero.
+
+    Without feedback the estimate sits at the mount's tilt; a loop of the wrong sign runs it further
+    away (the pitch and roll mixes shipped before the sign fix did: +2 deg became +2.3 deg, -2 deg
+    became -5.3 deg). The estimate, not the true attitude, is what a loop can level: a biased sensor
+    makes a correct loop tilt the real chassis by the bias, which is how the sign shows.
+    """
+    from suspension.controllers.pid import PIDController
+
+    scenario = Scenario(step_height=0.0, imu_mount_deg=mount, imu_noise="ideal")
+    tilt = mount[0] if axis == "pitch" else mount[1]
+
+    def settled(settings: PIDSettings) -> float:
+        tr = run_episode(PIDController(settings=settings), scenario, 0).trace
+        return math.degrees(float(np.mean(tr[f"{axis}_est"][len(tr["t"]) // 2 :])))
+
+    shipped = PIDSettings.load()
+    off = dataclasses.replace(shipped, kp=0.0, ki=0.0, kd=0.0, roll_kp=0.0, roll_ki=0.0, roll_kd=0.0)
+    without, with_loop = settled(off), settled(shipped)
+    assert abs(without - tilt) < 0.2  # no feedback: the estimate shows the mount's tilt
+    assert tilt * (without - with_loop) > 0.15, f"{axis} loop moved the estimate from {without:.2f} to {with_loop:.2f}"
+
+
+def test_mpc_attitude_feedback_opposes_the_measured_pitch() -> None:
+    """The MPC's offset-free feedback (measured minus modelled pitch) plans links that lower a measured nose-up.
+
+    With the shipped weights the flat-ground response is tiny (``q_pitch`` is small next to the contact
+    weight), so the sign is checked with a pitch weight that makes it act.
+    """
+
+    def settled(pitch_deg: float) -> tuple[np.ndarray, MPCController]:
+        ctrl = make_mpc(q_pitch=1e3)
+        obs = Observation(
+            t=0.0,
+            pitch=math.radians(pitch_deg),
+            roll=0.0,
+            pitch_rate=0.0,
+            roll_rate=0.0,
+            distance=50.0,
+            obstacle_height=0.0,
+        )
+        u = np.zeros(4)
+        for k in range(20):
+            u = ctrl.act(dataclasses.replace(obs, t=0.02 * k, link_angles=u))
+        return u, ctrl
+
+    level, ctrl = settled(0.0)
+    J = ctrl.stages(
+        Observation(
+            t=0.0,
+            pitch=0.0,
+            roll=0.0,
+            pitch_rate=0.0,
+            roll_rate=0.0,
+            distance=50.0,
+            obstacle_height=0.0,
+            link_angles=level,
+        ),
+        np.tile(level, (ctrl.settings.horizon, 1)),
+    ).J_pitch[0]
+    for tilt in (5.0, -5.0):
+        moved, _ = settled(tilt)
+        predicted = math.degrees(float(J @ (moved - level)))
+        assert tilt * predicted < -0.3, (
+            f"measured {tilt} deg: the plan changes the modelled pitch by {predicted:.3f} deg"
+        )
 
 
 # ------------------------------------------------------------------ the floor
@@ -199,3 +271,30 @@ def test_tuning_cli_refuses_bad_files_before_searching(tmp_path, capsys) -> None
     with pytest.raises(SystemExit):
         tune_main(["pid", "--heights", "0.4"])
     assert "0.4 is out of range" in capsys.readouterr().err
+
+
+def test_tuning_cli_keeps_to_the_train_split(tmp_path, capsys) -> None:
+    from suspension.training.tuning import main as tune_main
+
+    for bad in ("999", "10000"):
+        with pytest.raises(SystemExit) as exc:
+            tune_main(["pid", "--protocol", "field", "--train-seeds", bad, "--study", str(tmp_path / "s.db")])
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and f"--train-seeds value {bad}" in err and "train seeds 1000-9999" in err
+    with pytest.raises(SystemExit) as exc:
+        tune_main(["pid", "--protocol", "nope"])
+    assert exc.value.code == 2 and "'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "s.db").exists()  # nothing written before the input is valid
+
+
+def test_tuning_field_worlds_and_the_pruning_bound() -> None:
+    from suspension.training.tuning import _cost, training_cost
+
+    settings = PIDSettings.load()
+    paper, _, _ = training_cost(settings, (0.32,), (1000,), "paper")
+    field, _, _ = training_cost(settings, (0.32,), (1000,), "field")
+    assert paper != field  # the field seed runs on its own world
+    full, peaks, fails, complete = _cost(settings, (0.32,), (1000, 1001), "field")
+    bound, partial, _, stopped_complete = _cost(settings, (0.32,), (1000, 1001), "field", stop_above=0.0)
+    assert complete and not stopped_complete and len(partial) == 1 and len(peaks) == 2
+    assert 0.0 < bound <= full  # a lower bound of the cost it stopped

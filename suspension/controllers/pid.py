@@ -8,13 +8,25 @@ Command. Per side ``s`` (left, right) the front and rear link targets are
     v_r = -(roll_kp e_r + roll_ki I_r + roll_kd de_r),   e_r = roll,
 
 where ``m_p = (pitch_mix_front, pitch_mix_rear)`` moves front and rear links
-against each other (that raises the front wheels against the rear ones and
-levels the chassis), ``m_r`` the same on one side against the other
+against each other, ``m_r`` the same on one side against the other
 (``sigma_left = +1``, ``sigma_right = -1``), ``de`` is the estimator's rate
 through a first-order low-pass (``rate_filter_tau``; never a finite difference
 of a noisy angle), and ``g(d)`` schedules the pitch gain on the distance ``d``
-to the face (piecewise linear through ``gain_knots``), because the mechanism's
-pitch authority changes sign between phases of the climb.
+to the face (piecewise linear through ``gain_knots``; 1 beyond ``ff_range``
+and with no face).
+
+Signs. On flat ground a positive front link angle against a negative rear one
+*lowers* the nose: the quasi-static model's Jacobian
+(:mod:`suspension.controllers.mpc`) gives ``d pitch / d v = -0.23`` for front
+``+v``, rear ``-v``, and the simulation agrees (front +3.8, rear -3.9 deg
+pitch the chassis -0.9 deg). So a nose-up error (``v_p < 0``) is levelled by
+``m_p = (-1, +1)`` (front, rear); likewise a left-up roll error by
+``m_r = (-1, -1)``. With these defaults and
+``g = 1`` the loops regulate: an IMU mount tilted 2 deg in pitch (or roll) on
+flat ground moves the *estimated* attitude towards zero, where the opposite
+signs ran it away (``tests/test_classical.py`` checks both). Inside the climb
+window the tuned schedule ``g(d)`` may be negative: there the tuning's data,
+not the flat-ground sign, decide whether the loop pushes back or along.
 
 Feedforward. A rigid rover with its links held stalls at a 32 cm face (the
 middle wheel meets the corner below its axle). ``u_ff`` pre-positions the
@@ -77,13 +89,13 @@ class PIDSettings:
     """Roll integral gain."""
     roll_kd: float = 0.1
     """Roll derivative gain on the estimated roll rate."""
-    pitch_mix_front: float = 1.0
-    """Weight of the pitch loop on the front links."""
-    pitch_mix_rear: float = -1.0
+    pitch_mix_front: float = -1.0
+    """Weight of the pitch loop on the front links (module docstring: the sign that levels the chassis)."""
+    pitch_mix_rear: float = 1.0
     """Weight of the pitch loop on the rear links (against the front: that changes pitch)."""
-    roll_mix_front: float = 1.0
+    roll_mix_front: float = -1.0
     """Weight of the roll loop on the front links (left side; the right side gets the negative)."""
-    roll_mix_rear: float = 1.0
+    roll_mix_rear: float = -1.0
     """Weight of the roll loop on the rear links (left side; the right side gets the negative)."""
     integral_limit: float = 0.3
     """Clamp on each integrator's contribution, rad of link."""
@@ -94,7 +106,8 @@ class PIDSettings:
     gain_distance: tuple[float, ...] = (-1.0, 1.0)
     """Distances to the face (m, increasing) at which the pitch-gain multiplier is given."""
     gain_knots: tuple[float, ...] = (1.0, 1.0)
-    """Pitch-gain multiplier g(d) at ``gain_distance`` (held beyond the ends; 1 with no face)."""
+    """Pitch-gain multiplier g(d) at ``gain_distance`` (held beyond the ends; 1 with no face; negative: the
+    loop pushes the pitch along instead of back, where the climb's data ask for it)."""
     ff_distance: tuple[float, ...] = (-1.0, 1.0)
     """Distances to the face (m, increasing) of the feedforward knots."""
     ff_front_deg: tuple[float, ...] = (0.0, 0.0)
@@ -116,7 +129,7 @@ class PIDSettings:
         check_range("rate_limit", self.rate_limit, 0.1, 100.0, unit="rad/s")
         check_range("ff_height_ref", self.ff_height_ref, 0.05, 0.45, unit="m")
         check_range("ff_range", self.ff_range, 0.0, 10.0, unit="m")
-        _check_knots("gain", self.gain_distance, self.gain_knots, lo=0.0, hi=20.0)
+        _check_knots("gain", self.gain_distance, self.gain_knots, lo=-20.0, hi=20.0)
         _check_knots("ff_front_deg", self.ff_distance, self.ff_front_deg, lo=-37.0, hi=37.0)
         _check_knots("ff_rear_deg", self.ff_distance, self.ff_rear_deg, lo=-37.0, hi=37.0)
 

@@ -8,10 +8,10 @@ kd: 0.052424012202264766
 roll_kp: 1.0
 roll_ki: 0.3
 roll_kd: 0.05
-pitch_mix_front: 1.0
-pitch_mix_rear: -1.0
-roll_mix_front: 1.0
-roll_mix_rear: 1.0
+pitch_mix_front: -1.0
+pitch_mix_rear: 1.0
+roll_mix_front: -1.0
+roll_mix_rear: -1.0
 integral_limit: 0.3
 rate_filter_tau: 0.02
 rate_limit: 8.0
@@ -21,10 +21,10 @@ gain_distance:
 - 0.3
 - 0.9
 gain_knots:
-- 0.6895246543577638
-- 0.9646927021063232
-- 1.1164413755110276
-- 1.0659094671457328
+- -0.6895246543577638
+- -0.9646927021063232
+- -1.1164413755110276
+- -1.0659094671457328
 ff_distance:
 - -1.0
 - -0.4
