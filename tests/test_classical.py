@@ -298,3 +298,18 @@ def test_tuning_field_worlds_and_the_pruning_bound() -> None:
     bound, partial, _, stopped_complete = _cost(settings, (0.32,), (1000, 1001), "field", stop_above=0.0)
     assert complete and not stopped_complete and len(partial) == 1 and len(peaks) == 2
     assert 0.0 < bound <= full  # a lower bound of the cost it stopped
+
+
+@pytest.mark.parametrize("kind", ["pid", "mpc"])
+def test_tuning_span_narrows_each_range_around_the_start(kind: str) -> None:
+    from suspension.training.tuning import _ranges, _start_params
+
+    base = PIDSettings.load() if kind == "pid" else MPCSettings.load()
+    full, local = _ranges(base), _ranges(base, 0.1)
+    start = _start_params(base, full)
+    assert full.keys() == local.keys()
+    for k, (lo, hi, log) in local.items():
+        flo, fhi, _ = full[k]
+        f = math.log if log else float
+        assert flo <= lo <= start[k] <= hi <= fhi, k
+        assert f(hi) - f(lo) <= 0.2 * (f(fhi) - f(flo)) + 1e-12 < f(fhi) - f(flo), k

@@ -32,7 +32,8 @@ Procedure (``python -m suspension.training.tuning pid [--protocol field]``):
    already in the study count towards ``--budget``. The study records its
    training set and refuses to resume under another one.
    ``--prune`` stops a trial as soon as its cost must exceed the best so far
-   (a lower bound after each episode, :func:`_cost`).
+   (a lower bound after each episode, :func:`_cost`); ``--span`` narrows every
+   range around the starting values (a local refinement of them).
 4. The best vector is written as YAML (``--out``) with a header recording the
    command, the training set and the final cost.
 
@@ -107,35 +108,58 @@ PID_RANGE = {"kp": (0.0, 0.3), "ki": (0.0, 1.0), "kd": (0.0, 0.3), "gain_knots":
 """PID search ranges: the pitch loop's gains, the gain-schedule knots, the feedforward knots (deg)."""
 
 
-def _suggest(trial: Any, base: Any) -> Any:
-    """Settings for one optuna trial: the tuned fields drawn, the rest as in ``base``."""
+def _ranges(base: Any, span: float = 1.0) -> dict[str, tuple[float, float, bool]]:
+    """Each tuned parameter's search range: name -> (low, high, log-scaled).
+
+    ``span`` < 1 narrows every range to the starting value +/- ``span`` times the full range's
+    width (in log space for log-scaled ones), clipped to the full range: a local refinement of
+    ``base`` instead of a search of the whole box.
+    """
     if isinstance(base, PIDSettings):
-        lo, hi = PID_RANGE["gain_knots"]
-        flo, fhi = PID_RANGE["ff_deg"]
+        full: dict[str, tuple[float, float, bool]] = {k: (*PID_RANGE[k], False) for k in ("kp", "ki", "kd")}
+        full |= {f"gain_{i}": (*PID_RANGE["gain_knots"], False) for i in range(len(base.gain_knots))}
+        full |= {f"front_{i}": (*PID_RANGE["ff_deg"], False) for i in range(len(base.ff_front_deg))}
+        full |= {f"rear_{i}": (*PID_RANGE["ff_deg"], False) for i in range(len(base.ff_rear_deg))}
+    else:
+        full = dict(MPC_TUNED)
+    if span >= 1.0:
+        return full
+    start = _start_params(base, full)
+    out = {}
+    for k, (lo, hi, log) in full.items():
+        f = math.log if log else float
+        inv = math.exp if log else float
+        half = span * (f(hi) - f(lo))
+        out[k] = (max(lo, inv(f(start[k]) - half)), min(hi, inv(f(start[k]) + half)), log)
+    return out
+
+
+def _suggest(trial: Any, base: Any, ranges: dict[str, tuple[float, float, bool]]) -> Any:
+    """Settings for one optuna trial: the tuned fields drawn from ``ranges``, the rest as in ``base``."""
+    vals = {name: trial.suggest_float(name, lo, hi, log=log) for name, (lo, hi, log) in ranges.items()}
+    if isinstance(base, PIDSettings):
         return dataclasses.replace(
             base,
-            kp=trial.suggest_float("kp", *PID_RANGE["kp"]),
-            ki=trial.suggest_float("ki", *PID_RANGE["ki"]),
-            kd=trial.suggest_float("kd", *PID_RANGE["kd"]),
-            gain_knots=tuple(trial.suggest_float(f"gain_{i}", lo, hi) for i in range(len(base.gain_knots))),
-            ff_front_deg=tuple(trial.suggest_float(f"front_{i}", flo, fhi) for i in range(len(base.ff_front_deg))),
-            ff_rear_deg=tuple(trial.suggest_float(f"rear_{i}", flo, fhi) for i in range(len(base.ff_rear_deg))),
+            kp=vals["kp"],
+            ki=vals["ki"],
+            kd=vals["kd"],
+            gain_knots=tuple(vals[f"gain_{i}"] for i in range(len(base.gain_knots))),
+            ff_front_deg=tuple(vals[f"front_{i}"] for i in range(len(base.ff_front_deg))),
+            ff_rear_deg=tuple(vals[f"rear_{i}"] for i in range(len(base.ff_rear_deg))),
         )
-    vals = {name: trial.suggest_float(name, lo, hi, log=log) for name, (lo, hi, log) in MPC_TUNED.items()}
     return dataclasses.replace(base, **{k: round(v, 6) for k, v in vals.items()})
 
 
-def _start_params(base: Any) -> dict[str, float]:
+def _start_params(base: Any, ranges: dict[str, tuple[float, float, bool]]) -> dict[str, float]:
     """The starting settings as an optuna trial's parameters (clipped into the ranges)."""
     if isinstance(base, PIDSettings):
         out = {k: float(getattr(base, k)) for k in ("kp", "ki", "kd")}
         out |= {f"gain_{i}": float(v) for i, v in enumerate(base.gain_knots)}
         out |= {f"front_{i}": float(v) for i, v in enumerate(base.ff_front_deg)}
         out |= {f"rear_{i}": float(v) for i, v in enumerate(base.ff_rear_deg)}
-        rng = {"kp": PID_RANGE["kp"], "ki": PID_RANGE["ki"], "kd": PID_RANGE["kd"]}
-        knots = {k: PID_RANGE["gain_knots" if k.startswith("gain") else "ff_deg"] for k in out if k not in rng}
-        return {k: float(np.clip(v, *(rng | knots)[k])) for k, v in out.items()}
-    return {name: float(np.clip(getattr(base, name), lo, hi)) for name, (lo, hi, _) in MPC_TUNED.items()}
+    else:
+        out = {name: float(getattr(base, name)) for name in ranges}
+    return {k: float(np.clip(out[k], lo, hi)) for k, (lo, hi, _) in ranges.items()}
 
 
 def _build(settings: Any) -> Any:
@@ -220,6 +244,7 @@ def tune(
     seeds: Sequence[int] = (TRAIN_SEED,),
     protocol: str = "paper",
     prune: bool = False,
+    span: float = 1.0,
     study_path: Path | None = None,
     verbose: bool = True,
 ) -> tuple[Any, float]:
@@ -236,6 +261,7 @@ def tune(
             pruned, its bound reported as its last intermediate value. A stopped trial could not have
             been the best, but the sampler learns less about bad regions, so the search differs from
             an unpruned one (both are deterministic).
+        span: Search ranges narrowed around ``base`` (:func:`_ranges`; 1: the full ranges).
         study_path: SQLite file holding the study (``None``: in memory).
         verbose: Print every improvement.
 
@@ -261,7 +287,14 @@ def tune(
         direction="minimize",
         sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=10, multivariate=True),
     )
-    training = {"protocol": protocol, "heights": [float(h) for h in heights], "seeds": [int(s) for s in seeds]}
+    ranges = _ranges(base, span)
+    training: dict[str, Any] = {
+        "protocol": protocol,
+        "heights": [float(h) for h in heights],
+        "seeds": [int(s) for s in seeds],
+    }
+    if span < 1.0:
+        training["span"] = span
     stored = study.user_attrs.get("training")
     if stored is not None and stored != training:
         raise SettingsError(
@@ -271,11 +304,11 @@ def tune(
     finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     done = [t for t in study.trials if t.state in finished]
     if not study.trials:
-        study.enqueue_trial(_start_params(base))
+        study.enqueue_trial(_start_params(base, ranges))
     t0 = time.perf_counter()
 
     def objective(trial: Any) -> float:
-        cand = _suggest(trial, base)
+        cand = _suggest(trial, base, ranges)
         values = [t.value for t in study.trials if t.value is not None and t.state == optuna.trial.TrialState.COMPLETE]
         f, peaks, fails, complete = _cost(cand, heights, seeds, protocol, min(values) if prune and values else None)
         trial.set_user_attr("peaks", [round(p, 3) for p in peaks])
@@ -296,7 +329,7 @@ def tune(
     remaining = max(0, budget - len(done))
     if remaining:
         study.optimize(objective, n_trials=remaining)
-    best = _suggest(optuna.trial.FixedTrial(study.best_trial.params), base)
+    best = _suggest(optuna.trial.FixedTrial(study.best_trial.params), base, ranges)
     return best, float(study.best_value)
 
 
@@ -336,6 +369,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="stop a trial once its cost must exceed the best so far (same best trial, much faster search)",
     )
+    p.add_argument(
+        "--span",
+        type=float,
+        default=1.0,
+        help="search within the start +/- SPAN x each range's width (0 < SPAN <= 1; default 1: the full ranges)",
+    )
     p.add_argument("--start", type=Path, help="starting YAML (default: configs/pid_start.yaml, configs/mpc_start.yaml)")
     p.add_argument("--out", type=Path, help="output YAML (default: configs/pid.yaml, configs/mpc.yaml)")
     p.add_argument(
@@ -351,6 +390,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.budget < 0:
         p.error(f"--budget={args.budget} is out of range: allowed 0 or more")
+    if not 0.0 < args.span <= 1.0:
+        p.error(f"--span={args.span} is out of range: allowed above 0 up to 1")
     try:
         protocols.load(args.protocol)
     except SettingsError as exc:
@@ -393,12 +434,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             seeds=args.train_seeds,
             protocol=args.protocol,
             prune=args.prune,
+            span=args.span,
             study_path=study,
         )
     except SettingsError as exc:
         p.error(f"{exc}")
     final, peaks, fails = training_cost(best, args.heights, args.train_seeds, args.protocol)
     start_arg = (f" --start {args.start}" if args.start else "") + (" --prune" if args.prune else "")
+    start_arg += f" --span {args.span}" if args.span < 1.0 else ""
     header = (
         f"{args.controller.upper()} settings, written by\n"
         f"  python -m suspension.training.tuning {args.controller} --protocol {args.protocol} --budget {args.budget} "
