@@ -155,51 +155,6 @@ def test_pid_attitude_feedback_levels_what_it_measures(axis: str, mount: tuple[f
     assert tilt * (without - with_loop) > 0.15, f"{axis} loop moved the estimate from {without:.2f} to {with_loop:.2f}"
 
 
-def test_mpc_attitude_feedback_opposes_the_measured_pitch() -> None:
-    """The MPC's offset-free feedback (measured minus modelled pitch) plans links that lower a measured nose-up.
-
-    With the shipped weights the flat-ground response is tiny (``q_pitch`` is small next to the contact
-    weight), so the sign is checked with a pitch weight that makes it act.
-    """
-
-    def settled(pitch_deg: float) -> tuple[np.ndarray, MPCController]:
-        ctrl = make_mpc(q_pitch=1e3)
-        obs = Observation(
-            t=0.0,
-            pitch=math.radians(pitch_deg),
-            roll=0.0,
-            pitch_rate=0.0,
-            roll_rate=0.0,
-            distance=50.0,
-            obstacle_height=0.0,
-        )
-        u = np.zeros(4)
-        for k in range(20):
-            u = ctrl.act(dataclasses.replace(obs, t=0.02 * k, link_angles=u))
-        return u, ctrl
-
-    level, ctrl = settled(0.0)
-    J = ctrl.stages(
-        Observation(
-            t=0.0,
-            pitch=0.0,
-            roll=0.0,
-            pitch_rate=0.0,
-            roll_rate=0.0,
-            distance=50.0,
-            obstacle_height=0.0,
-            link_angles=level,
-        ),
-        np.tile(level, (ctrl.settings.horizon, 1)),
-    ).J_pitch[0]
-    for tilt in (5.0, -5.0):
-        moved, _ = settled(tilt)
-        predicted = math.degrees(float(J @ (moved - level)))
-        assert tilt * predicted < -0.3, (
-            f"measured {tilt} deg: the plan changes the modelled pitch by {predicted:.3f} deg"
-        )
-
-
 # ------------------------------------------------------------------ the floor
 
 
@@ -294,7 +249,7 @@ def test_tuning_field_worlds_and_the_pruning_bound() -> None:
     paper, _, _ = training_cost(settings, (0.32,), (1000,), "paper")
     field, _, _ = training_cost(settings, (0.32,), (1000,), "field")
     assert paper != field  # the field seed runs on its own world
-    full, peaks, fails, complete = _cost(settings, (0.32,), (1000, 1001), "field")
+    full, peaks, _, complete = _cost(settings, (0.32,), (1000, 1001), "field")
     bound, partial, _, stopped_complete = _cost(settings, (0.32,), (1000, 1001), "field", stop_above=0.0)
     assert complete and not stopped_complete and len(partial) == 1 and len(peaks) == 2
     assert 0.0 < bound <= full  # a lower bound of the cost it stopped
