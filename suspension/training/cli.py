@@ -4,7 +4,6 @@ Examples::
 
     suspension-train --algo sac --seeds 0-4 --jobs 2 --ship   # 5 seeds tested; seed 0 shipped
     suspension-train --algo td3 --seeds 0-2 --jobs 2 --out runs/td3
-    suspension-train --compare runs/sac runs/td3 --out runs/figures
     suspension-train --algo sac --out runs/sac_single     # one run, no test
     suspension-train --algo ppo --timesteps 300000 --n-envs 2 --out runs/ppo
     suspension-train --compare runs/sac runs/td3 runs/ddpg runs/ppo --out runs/figures
@@ -36,7 +35,12 @@ class UsageError(Exception):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="suspension-train", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="suspension-train",
+        description=__doc__.split("\n\n")[0],
+        epilog="examples:\n" + __doc__.split("Examples::\n\n")[1].split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--algo", choices=ALGOS, default="sac", help="algorithm (default: sac)")
     p.add_argument("--config", help="YAML run configuration (default: the packaged configs/<algo>.yaml)")
     p.add_argument("--timesteps", type=int, help="environment steps (default: from the config)")
