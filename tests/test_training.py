@@ -469,6 +469,22 @@ def test_shipped_policy_metadata_records_command_seed_config() -> None:
     assert meta["config"]["algo_name"] == "sac"
 
 
+def test_shipped_policy_record_is_its_runs_own() -> None:
+    # The run wrote it: the split it trained, validated and tested on, the kept file, the test worlds.
+    meta = json.loads(shipped_policy_path().with_suffix(".json").read_text())
+    assert meta["command"].startswith("suspension-train --algo sac --seeds 0-4") and "--ship" in meta["command"]
+    assert meta["seeds"] == "train seeds 1000-9999; validation seeds 10000-19999; test seeds 0-999"
+    assert meta["config"]["env"]["protocol"] == "field" and meta["config"]["train"]["eval_seed"] == 10_000
+    assert all(r["seed"] in range(10_000, 20_000) for r in meta["evaluation"])
+    assert [r["seed"] for r in meta["test"]["rows"]] == list(range(20))
+
+
+def test_shipped_policy_does_not_roll_a_square_step() -> None:
+    # Symmetric by construction: on a step square to the path the roll is the PID's (about 0.1 deg).
+    m = evaluate("sac", Scenario(step_height=0.32), episodes=1).episodes[0].metrics
+    assert m["peak_roll_deg"] <= 1.0, m["peak_roll_deg"]
+
+
 def test_shipped_policy_crosses_the_32cm_step() -> None:
     result = evaluate("sac", Scenario(step_height=0.32), episodes=1)
     m = result.episodes[0].metrics

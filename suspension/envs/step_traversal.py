@@ -7,18 +7,23 @@ the evaluation harness (the estimator's pitch and roll, never ground truth).
 Reward and termination read ground truth, as the harness's metrics do.
 
 Episode. Each reset draws a step height from ``height_range`` (the paper's 25 to
-32 cm) and a noise seed for the IMU realisation, both from the env's seeded
-generator, and rebuilds the rover on that terrain. The rover then drives at the
-commanded speed with its links held at the rest pose until the chassis centre
-is ``act_distance`` from the face (the paper's "threshold distance from the
-obstacle" at which the agent starts acting); only then does the first
-observation reach the agent. From there the policy acts at every 50 Hz control
-step, closed loop, unlike the paper's once-per-episode scripted sequence.
-The run-up never reaches the step, so its physics is the same at every height:
-the env simulates it once and later resets restore its end state and replay
-its clean IMU samples through the new episode's noise and estimator
+32 cm) and an **episode seed from the training seeds**
+(:data:`suspension.task.splits.TRAIN`, 1000-9999), both from the env's seeded
+generator. As in the evaluation harness, the episode seed fixes the world of the
+``protocol`` (``paper``: only the IMU noise; ``field``: friction, payload,
+run-up, face yaw and rounding, servo scatter, IMU mount, lidar) and the noise,
+so a training episode is a harness episode on a training world. The rover then
+drives at the commanded speed, its links at the rest pose (or on the residual's
+base controller, below), until the chassis centre is ``act_distance`` from the
+face (the paper's "threshold distance from the obstacle" at which the agent
+starts acting); only then does the first observation reach the agent. From
+there the policy acts at every 50 Hz control step, closed loop, unlike the
+paper's once-per-episode scripted sequence. In the paper's world with the links
+at rest the run-up never reaches the step, so its physics is the same at every
+height: the env simulates it once and later resets restore its end state and
+replay its clean IMU samples through the new episode's noise and estimator
 (``reuse_approach``; the same numbers bit for bit, at about a third of the
-reset's cost).
+reset's cost). A drawn world or a residual simulates every run-up.
 The :class:`~suspension.controllers.sac.SacController` adapter applies the same
 rule in the harness (links at rest while the face is farther than
 ``act_distance``), so training and evaluation see the same task.
@@ -28,9 +33,13 @@ Observation (``observation="paper"``, the default): the paper's four values
 bounded to +/-50. ``observation="full"`` appends the four link angles (deg) and
 rates (rad/s), also clipped to +/-50.
 
-Action: four values in [-1, 1], times 37 deg, the paper's order
-``[rear_left, rear_right, front_left, front_right]``; the sim clips them into the
-five-bar's reachable set.
+Action (``action``, :mod:`suspension.controllers.residual`): by default four
+values in [-1, 1], times 37 deg, the paper's order ``[rear_left, rear_right,
+front_left, front_right]``; or a residual on a classical controller (its
+command plus ``scale_deg`` times the action; the observation then ends with
+that command, deg), and either of them symmetric (two values, rear and front,
+applied to both sides). The sim clips the targets into the five-bar's
+reachable set.
 
 Reward ``paper`` (the paper's sparse reward, exactly): |pitch| > 20 deg: -100
 and end; |yaw| > 10 deg: -100 and end; crossed: +100 and end; 430 agent steps
