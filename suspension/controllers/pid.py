@@ -232,8 +232,8 @@ class PIDController:
         s, dt = self.settings, obs.dt
         self.monitor.observe(obs)
         obs = self.monitor.clean(obs)
+        g = self.gain(obs.distance, obs.obstacle_height)
         if self.monitor.imu_trusted:
-            g = self.gain(obs.distance, obs.obstacle_height)
             vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, (s.kp, s.ki, s.kd), self._sat_p, dt)
             vr = self._pid(self._roll, obs.roll, obs.roll_rate, (s.roll_kp, s.roll_ki, s.roll_kd), self._sat_r, dt)
             self._vp, self._vr = vp, vr
@@ -254,8 +254,9 @@ class PIDController:
         cut = raw - cmd
         self._sat_p = float(np.sign(s.pitch_mix_front * (cut[2] + cut[3]) + s.pitch_mix_rear * (cut[0] + cut[1])))
         self._sat_r = float(np.sign(s.roll_mix_front * (cut[2] - cut[3]) + s.roll_mix_rear * (cut[0] - cut[1])))
-        # Anti-windup wants the sign of the error that would deepen saturation: v = -k e, so flip.
-        self._sat_p, self._sat_r = -self._sat_p, -self._sat_r
+        # Anti-windup wants the sign of the error that would deepen saturation: v = -g k e, so flip, and
+        # flip again where the schedule's g is negative (else the integrator winds up exactly when it should hold).
+        self._sat_p, self._sat_r = -float(np.sign(g)) * self._sat_p, -self._sat_r
         cmd = self.monitor.command(cmd, obs)
         self._last = cmd.copy()
         return cmd
