@@ -39,6 +39,8 @@ def _tiny(algo: str):  # type: ignore[no-untyped-def]
             "eval_heights": (0.30,),
             "demo_episodes": 0,
             "bc_steps": 0,
+            "eval_episodes": 1,
+            "eval_at_start": False,
         },
     )
 
@@ -547,3 +549,20 @@ def test_periodic_evaluation_refuses_seeds_outside_validation() -> None:
         override(load_config("sac"), train={"eval_seed": 1000})
     with pytest.raises(SettingsError, match="eval seed 20000"):
         override(load_config("sac"), train={"eval_seed": 19_999, "eval_episodes": 2})
+
+
+def test_eval_at_start_scores_the_untrained_residual_as_the_pid(tmp_path: Path) -> None:
+    from suspension.evaluation.harness import run_episode
+    from suspension.task import protocol
+    from suspension.training.train import train
+
+    cfg = override(_tiny("sac"), train={"eval_at_start": True, "zero_init_actor": True, "eval_freq": 1000})
+    result = train("sac", cfg, tmp_path, argv=["test"], progress=False)
+    rows = (tmp_path / "evaluations.csv").read_text().splitlines()[1:]
+    assert len(rows) == 1 and rows[0].startswith("1,")  # the first step, before any update
+    assert result.best_model is not None and result.best_timesteps == 1
+    # The zero-initialised residual's evaluation is the PID's episode on the same validation world.
+    kept = json.loads((tmp_path / "best_model.json").read_text())["evaluation"][0]
+    world = protocol.load("paper").world(Scenario(step_height=0.30), 10_000)
+    pid = run_episode(make("pid"), world, 10_000).metrics
+    assert kept["peak_pitch_deg"] == pid["peak_pitch_deg"]

@@ -74,19 +74,20 @@ def planned_timesteps(model: Any, total: int) -> int:
 
 
 class EveryTimesteps(EventCallback):
-    """Call ``callback`` at the first step at or past each multiple of ``n_steps``.
+    """Call ``callback`` at the first step at or past each multiple of ``n_steps`` (and the first step: ``at_start``).
 
     SB3's ``EveryNTimesteps`` counts the next period from the step it fired at, so with
     ``n_envs = 2`` and an odd period its triggers drift off the grid; this one stays on it
     (the schedule every earlier run used, hence the same evaluation timesteps).
     """
 
-    def __init__(self, n_steps: int, callback: BaseCallback) -> None:
+    def __init__(self, n_steps: int, callback: BaseCallback, at_start: bool = False) -> None:
         super().__init__(callback)
         if n_steps < 1:
             raise ValueError(f"n_steps={n_steps} is out of range: at least 1")
         self.n_steps = n_steps
-        self.next_trigger = n_steps
+        self.next_trigger = 0 if at_start else n_steps
+        """Steps at or past which the next call fires (0: the first step, before any update)."""
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_trigger:

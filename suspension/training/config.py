@@ -252,6 +252,10 @@ class TrainSettings:
     actor_freeze_steps: int = 0
     """Environment steps at the start during which the actor is frozen, so the critic first learns the values
     of the (cloned) behaviour instead of dragging the actor by its random initial estimates (off-policy only)."""
+    eval_at_start: bool = False
+    """Evaluate the initial policy too, before any learning step, as a candidate for the kept model: with
+    ``zero_init_actor`` and a residual it is the base controller itself, so a run in which learning only
+    makes the policy worse on the validation worlds keeps its untrained start (and says so)."""
     zero_init_actor: bool = False
     """Zero the actor's output layer at the start: the first deterministic policy is the zero action, which for
     a residual is the base controller itself (exploration noise still varies around it)."""

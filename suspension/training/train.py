@@ -269,7 +269,8 @@ def build_callbacks(
         curves,
         bar,
         EveryTimesteps(LOG_EVERY, LossLogger(out / "losses.csv")),
-        EveryTimesteps(t.eval_freq, evaluation),
+        # With eval_at_start the first trigger is the first step: the policy before any update.
+        EveryTimesteps(t.eval_freq, evaluation, at_start=t.eval_at_start),
     ]
     if demos is not None and t.bc_interleave:
         chain.append(InterleavedCloning(t.bc_interleave, cfg.algo.batch_size, demos, t.bc_decay_steps, freeze))

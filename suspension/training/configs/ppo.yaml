@@ -25,14 +25,16 @@ env:
   action:
     form: residual
     base: pid
-    scale_deg: 2.0
+    scale_deg: 1.5
     symmetric: true
 train:
   timesteps: 30000
   seed: 0
   n_envs: 1
   eval_freq: 5000
-  eval_heights: [0.28, 0.32]
+  eval_heights: [0.29, 0.32]
   eval_seed: 10000
-  eval_episodes: 6
+  eval_episodes: 10
+  # The untrained policy is a candidate too (with zero_init_actor and the residual: the PID itself).
+  eval_at_start: true
   zero_init_actor: true

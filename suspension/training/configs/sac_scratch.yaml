@@ -34,6 +34,8 @@ train:
   seed: 0
   n_envs: 1
   eval_freq: 5000
-  eval_heights: [0.28, 0.32]
+  eval_heights: [0.29, 0.32]
   eval_seed: 10000
-  eval_episodes: 6
+  eval_episodes: 10
+  # The untrained policy is a candidate too (with zero_init_actor and the residual: the PID itself).
+  eval_at_start: true
