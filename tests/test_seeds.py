@@ -89,7 +89,7 @@ def test_summary_says_missed_for_a_seed_below_target():
     s = aggregate("sac", runs, refs, TestWorlds(episodes=4))
     md = summary_markdown(s)
     assert s["targets"]["seeds_meeting"] == 1
-    assert "| 1 | 3/4 | stalled 1 |" in md and "MISSED" in md and "1/2 seeds" in md
+    assert "| 1 | final | 3/4 | stalled 1 |" in md and "MISSED" in md and "1/2 seeds" in md
 
 
 @pytest.mark.parametrize(

@@ -191,7 +191,7 @@ def _compare_seeds(args: argparse.Namespace) -> int:
     import json
 
     from suspension.training.plots import plot_seed_curves
-    from suspension.training.seeds import compare_markdown
+    from suspension.training.seeds import compare_markdown, summary_markdown
 
     summaries = {}
     for raw in args.compare:
@@ -200,6 +200,8 @@ def _compare_seeds(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as exc:
             raise UsageError(f"--compare {raw}: unreadable summary.json: {exc}") from None
     out = check_writable_dir(args.out if args.out is not None else "runs/figures")
+    for summary in summaries.values():
+        print(summary_markdown(summary) + "\n")
     print(compare_markdown(summaries))
     groups = {
         f"{s['algo'].upper()} ({Path(raw).name})": sorted(Path(raw).glob("seed_*")) for raw, s in summaries.items()

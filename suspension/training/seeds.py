@@ -283,7 +283,13 @@ def aggregate(
             "crossed": len(crossed),
             "worlds": len(rows),
             "mean_peak_pitch_deg": float(np.mean(crossed)) if crossed else math.nan,
+            "rows": rows,
         }
+        if crossed:
+            from scipy.stats import trim_mean
+
+            # The references' interquartile mean over their crossings, for the IQM column beside them.
+            references[name]["iqm_text"] = f"{float(trim_mean(crossed, 0.25)):.2f}"
     met = [s for s, rec in per_seed.items() if rec["meets_success"] and rec["meets_margin"]]
     return {
         "algo": algo,
@@ -306,22 +312,22 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     lines = [
         f"{summary['algo'].upper()} on the {summary['worlds']} ({summary['split']})",
         "",
-        "| seed | crossed | failures | mean peak pitch deg [95%] | minus pid deg [95%] | minus passive deg [95%] "
-        "| max roll deg | wall min | targets |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| seed | kept at step | crossed | failures | mean peak pitch deg [95%] | minus pid deg [95%] "
+        "| minus passive deg [95%] | max roll deg | wall min | targets |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for seed, r in summary["seeds"].items():
         fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items()) or "-"
         ok = "met" if r["meets_success"] and r["meets_margin"] else "MISSED"
         lines.append(
-            f"| {seed} | {r['crossed']}/{r['worlds']} | {fails} "
+            f"| {seed} | {_kept_text(r['policy'])} | {r['crossed']}/{r['worlds']} | {fails} "
             f"| {_fmt(r['mean_peak_pitch_deg'], r['peak_pitch_interval'])} "
             f"| {_fmt_d(r.get('minus_pid'))} | {_fmt_d(r.get('minus_passive'))} | {r['max_peak_roll_deg']:.2f} "
             f"| {r['wall_s'] / 60:.1f} | {ok} |"
         )
     for name, r in summary["references"].items():
         lines.append(
-            f"| {name} | {r['crossed']}/{r['worlds']} | | {r['mean_peak_pitch_deg']:.2f} | | | | | reference |"
+            f"| {name} | | {r['crossed']}/{r['worlds']} | | {r['mean_peak_pitch_deg']:.2f} | | | | | reference |"
         )
     agg = summary["aggregate"]
     if agg:
@@ -343,8 +349,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
 def compare_markdown(summaries: dict[str, dict[str, Any]]) -> str:
     """Several algorithms' several-seed summaries side by side (rliable's IQM and success, targets met)."""
     lines = [
-        "| run | algorithm | seeds | IQM peak pitch deg [95%] | success [95%] | seeds meeting the targets |",
-        "|---|---|---|---|---|---|",
+        "| run | algorithm | seeds | kept their untrained start | IQM peak pitch deg [95%] | success [95%] "
+        "| seeds meeting the targets |",
+        "|---|---|---|---|---|---|---|",
     ]
     worlds = set()
     for raw, s in summaries.items():
@@ -353,18 +360,39 @@ def compare_markdown(summaries: dict[str, dict[str, Any]]) -> str:
         i, k = agg.get("iqm_peak_pitch_deg"), agg.get("success")
         t = s["targets"]
         lines.append(
-            f"| {raw} | {s['algo'].upper()} | {len(s['seeds'])} | {_fmt(i['value'], i['interval']) if i else '-'} "
+            f"| {raw} | {s['algo'].upper()} | {len(s['seeds'])} "
+            f"| {sum(kept_at(r['policy']) == 1 for r in s['seeds'].values())}/{len(s['seeds'])} "
+            f"| {_fmt(i['value'], i['interval']) if i else '-'} "
             f"| {_fmt(k['value'], k['interval']) if k else '-'} | {t['seeds_meeting']}/{t['seeds']} |"
         )
     refs = next(iter(summaries.values()))["references"] if summaries else {}
     for name, r in refs.items():
         lines.append(
-            f"| {name} | reference | - | mean {r['mean_peak_pitch_deg']:.2f} | {r['crossed']}/{r['worlds']} | |"
+            f"| {name} | reference | - | - | {r.get('iqm_text', '-')} (mean {r['mean_peak_pitch_deg']:.2f}) "
+            f"| {r['crossed']}/{r['worlds']} | |"
         )
     caption = "; ".join(sorted(worlds))
     if len(worlds) > 1:
         caption += " (DIFFERENT test worlds: not comparable)"
     return f"Several-seed runs on the {caption}\n\n" + "\n".join(lines)
+
+
+def kept_at(policy: str | Path) -> int | None:
+    """The timestep of a kept ``best_model.zip`` (from its ``best_model.json``; 1: the untrained start), or None."""
+    meta = Path(policy).with_suffix(".json")
+    if Path(policy).name != "best_model.zip" or not meta.is_file():
+        return None
+    try:
+        return int(json.loads(meta.read_text())["timesteps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _kept_text(policy: str | Path) -> str:
+    step = kept_at(policy)
+    if step is None:
+        return "final"
+    return "start (untrained)" if step <= 1 else f"{step:,}"
 
 
 def _fmt(v: float, iv: Sequence[float]) -> str:
