@@ -170,17 +170,11 @@ def shipped_rows() -> list[tuple[str, str, str, bool]]:
     from suspension.evaluation.harness import run_episode
     from suspension.evaluation.stats import paired
     from suspension.task.scenario import Scenario
-    from suspension.training.seeds import TestWorlds, score_controller
+    from suspension.training.seeds import TestWorlds, by_seed, score_controller
 
     worlds = TestWorlds()
     sac, pid = score_controller(make("sac"), worlds), score_controller(make("pid"), worlds)
-    d = paired(
-        "sac",
-        "pid",
-        {r["seed"]: {**r, "success": r["crossed"]} for r in sac},
-        {r["seed"]: {**r, "success": r["crossed"]} for r in pid},
-        "peak_pitch_deg",
-    ).difference
+    d = paired("sac", "pid", by_seed(sac), by_seed(pid), "peak_pitch_deg").difference
     k = sum(r["crossed"] for r in sac)
     rows = [
         (

@@ -164,7 +164,7 @@ class SacController:
                 action = ActionSettings(**saved) if isinstance(saved, dict) else ActionSettings()
             except (TypeError, ValueError) as exc:
                 raise PolicyLoadError(f"policy {self.policy_path}: invalid saved action settings: {exc}") from exc
-        self.head = ActionHead(action, monitor=monitor) if action.form == "residual" else ActionHead(action)
+        self.head = ActionHead(action, monitor=monitor)  # the kwargs reach a residual's base controller only
         shape = getattr(model.observation_space, "shape", None)
         n = int(shape[0]) - action.features if shape else -1
         if observation is None:

@@ -347,10 +347,9 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             clean = sim.step(self.head.observe(obs), loop.speed).imu
             loop.sense(clean)
             obs = loop.observation()
-            if record:
-                samples.append(clean)
-                lead = float(sim.wheel_positions()[:, 0].max()) + WHEEL_RADIUS
-                clear = clear and lead < self._face.x - APPROACH_CLEARANCE
+            samples.append(clean)
+            lead = float(sim.wheel_positions()[:, 0].max()) + WHEEL_RADIUS
+            clear = clear and lead < self._face.x - APPROACH_CLEARANCE
         if record and s.reuse_approach and clear and samples:
             self._approach = _RunUp(end=sim.snapshot(), imu=np.concatenate(samples))
         return obs

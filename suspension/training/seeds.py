@@ -194,7 +194,8 @@ def run_seeds(
     return summary
 
 
-def _by_seed(rows: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
+def by_seed(rows: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
+    """Test rows keyed by episode seed, in the shape :func:`suspension.evaluation.stats.paired` takes."""
     return {int(r["seed"]): {**r, "success": r["crossed"]} for r in rows}
 
 
@@ -217,9 +218,9 @@ def seed_record(rows: list[dict[str, Any]], refs: dict[str, list[dict[str, Any]]
         "peak_pitch_interval": list(_iv(mean_interval(crossed))),
         "max_peak_roll_deg": max((r["peak_roll_deg"] for r in rows if r["crossed"]), default=math.nan),
     }
-    mine = _by_seed(rows)
+    mine = by_seed(rows)
     for name, ref in refs.items():
-        d = paired("policy", name, mine, _by_seed(ref), "peak_pitch_deg")
+        d = paired("policy", name, mine, by_seed(ref), "peak_pitch_deg")
         rec[f"minus_{name}"] = {
             "mean": d.difference.mean,
             "interval": [d.difference.low, d.difference.high],
