@@ -142,7 +142,7 @@ def test_two_seeds_train_test_and_aggregate_end_to_end(tmp_path, capsys):
         test = json.loads((out / f"seed_{k}" / "test.json").read_text())
         assert [r["seed"] for r in test["rows"]] == [0] and test["worlds"].endswith("test worlds 0-0")
         assert json.loads((out / f"seed_{k}" / "config.json").read_text())["config"]["train"]["seed"] == k
-    assert "| passive | 1/1 |" in stdout and (out / "summary.md").is_file()
+    assert "| passive | | 1/1 |" in stdout and (out / "summary.md").is_file()
     assert "train seeds 1000-9999; validation seeds 10000-19999; test seeds 0-999" in stdout
 
 
