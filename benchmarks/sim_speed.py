@@ -25,6 +25,11 @@ Two tables, single thread, 32 cm step, 0.7 m/s.
    * ``closed loop, no KF``: the same with the ``accel_tilt`` estimator (one
      tilt per control period): what the loop costs without the filter, the
      bound that any speed-up of the filter can approach.
+   * ``filterpy calls alone``: filterpy's ``predict`` and ``update`` calls of one
+     closed-loop run, replayed back to back on copies of their recorded
+     arguments: the filter library's own share, which no change around it
+     removes while the filter runs on every IMU sample. The note under the
+     table turns it into the bound it puts on the closed loop.
    * ``harness episode``: ``harness.run_episode`` with the passive controller
      (the trace and every per-step read of the harness).
    * ``env``: ``StepTraversalEnv`` (default settings) with uniform random
@@ -50,12 +55,14 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from typing import ClassVar
 
 import mujoco
 import numpy as np
 
 from suspension.controllers import make
 from suspension.envs import StepTraversalEnv
+from suspension.estimation import kalman
 from suspension.evaluation import cli, harness
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS
@@ -92,6 +99,9 @@ def run(actuation: str) -> tuple[float, float, float]:
 class Layers:
     """Each measured layer, built once; every method returns (seconds, control steps) for one run."""
 
+    last_calls: ClassVar[list[tuple[Callable[..., object], tuple[object, ...]]]] = []
+    """The recorded filterpy calls of the latest instance (for the table's note)."""
+
     def __init__(self) -> None:
         self.scenario = Scenario()
         self.loop = build_loop(self.scenario, "passive")
@@ -107,6 +117,36 @@ class Layers:
         self._action = 0
         self._env_done = False
         self._episode_steps = len(harness.run_episode(self.passive, self.scenario, 0, self.loop).trace["t"])
+        self._filterpy_calls = Layers.last_calls = self._record_filterpy_calls()
+
+    def _record_filterpy_calls(self) -> list[tuple[Callable[..., object], tuple[object, ...]]]:
+        """filterpy's predict and update calls of one closed-loop run, with copies of their arguments."""
+        calls: list[tuple[Callable[..., object], tuple[object, ...]]] = []
+        originals = {name: getattr(kalman, name) for name in ("predict", "update")}
+
+        def recorder(fn: Callable[..., object]) -> Callable[..., object]:
+            def wrapped(*args: object) -> object:
+                calls.append((fn, tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)))
+                return fn(*args)
+
+            return wrapped
+
+        try:
+            for name, fn in originals.items():
+                setattr(kalman, name, recorder(fn))
+            self.closed_loop()
+        finally:
+            for name, fn in originals.items():
+                setattr(kalman, name, fn)
+        return calls
+
+    def filterpy_alone(self) -> tuple[float, int]:
+        """filterpy's own predict/update calls of a closed-loop run, replayed on their recorded arguments."""
+        calls = self._filterpy_calls
+        t0 = time.process_time()
+        for fn, args in calls:
+            fn(*args)
+        return time.process_time() - t0, RATIO_STEPS
 
     def raw(self, steps: int = RATIO_STEPS) -> tuple[float, int]:
         m, d, sim = self.sim.model, self.sim.data, self.sim
@@ -170,6 +210,7 @@ def ratios(rounds: int) -> dict[str, list[float]]:
         "sim": layers.sim_step,
         "closed loop": layers.closed_loop,
         "closed loop, no KF": lambda: layers.closed_loop(layers.tilt_loop),
+        "filterpy calls alone": layers.filterpy_alone,
         "harness episode": layers.episode,
         "env": layers.env_steps,
         "suspension-eval": layers.cli_marginal,
@@ -233,6 +274,17 @@ def main() -> int:
             if name in MOONSHOT:
                 verdict += f" (moonshot {MOONSHOT[name]:.0%}: {'met' if med >= MOONSHOT[name] else 'not met'})"
         print(f"| {name} | {med:.0%} | {min(values):.0%} | {max(values):.0%} | {verdict} |")
+    fp = statistics.median(res["filterpy calls alone"])
+    per_step = len(Layers.last_calls) / RATIO_STEPS
+    nokf = statistics.median(res["closed loop, no KF"])
+    print(
+        f"\nfilterpy's predict and update alone ({per_step:.1f} calls per control step, replayed back to back on the "
+        f"arguments of a closed-loop run, so cache-warm: a lower bound on their cost inside the loop) take "
+        f"{1 / fp:.0%} of the raw physics time. With the filter run on every IMU sample, the closed loop cannot "
+        f"exceed 1 / (1 + {1 / fp:.2f}) = {fp / (1 + fp):.0%} of raw even if everything else cost nothing; with the "
+        f"rest of the loop as it costs without the filter (closed loop, no KF), 1 / (1 + {1 / fp:.2f} + "
+        f"{1 / nokf - 1:.2f}) = {1 / (1 + 1 / fp + 1 / nokf - 1):.0%}."
+    )
     return 0 if ok else 1
 
 

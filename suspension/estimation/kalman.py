@@ -211,9 +211,9 @@ class AttitudeKalmanFilter:
         self._M = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
         self._MT = self._M.T
         self._MMT = np.zeros((2, 2))  # M M^T, refilled in place every sample
-        self._B_top = self._B[:2, :]
-        self._F_top = self._F[:2, 2:]
-        self._Q_top = self._Q[:2, :2]
+        self._B_flat = self._B.reshape(-1)  # views (the arrays are C-contiguous): element writes by flat index
+        self._F_flat = self._F.reshape(-1)
+        self._Q_flat = self._Q.reshape(-1)
         self._u = np.zeros((3, 1))
         self._z = np.zeros((2, 1))
         self._gyro_var = self.gyro_density**2
@@ -242,19 +242,27 @@ class AttitudeKalmanFilter:
         pitch, roll = x.item(0), x.item(1)  # Python floats straight from the array (no numpy scalars)
         sr, cr = math.sin(roll), math.cos(roll)
         tn = math.tan(-pitch)
+        m01, m02, m11, m12 = -cr, sr, sr * tn, cr * tn  # m[0, 0] = 0 and m[1, 0] = 1 always
         m = self._M
-        m[0, 1], m[0, 2] = -cr, sr  # m[0, 0] = 0 and m[1, 0] = 1 always
-        m[1, 1], m[1, 2] = sr * tn, cr * tn
-        # In place through views of F, B and Q (the same products as dt * m etc., without temporaries).
-        np.multiply(m, dt, out=self._B_top)
-        np.multiply(m, -dt, out=self._F_top)
-        mmt = np.matmul(m, self._MT, out=self._MMT)
-        np.multiply(mmt, dt * self._gyro_var, out=self._Q_top)
+        m[0, 1], m[0, 2] = m01, m02
+        m[1, 1], m[1, 2] = m11, m12
         if dt != self._model_dt:
-            # The bias block depends on dt alone: refill it only when the sample interval changes.
+            # The entries that depend on dt alone (M's constant column, the bias block of Q): refilled
+            # only when the sample interval changes.
+            self._B[0, 0], self._B[1, 0] = 0.0 * dt, 1.0 * dt
+            self._F[0, 2], self._F[1, 2] = 0.0 * -dt, 1.0 * -dt
             q_b = dt * self.bias_walk**2
             self._Q[2, 2] = self._Q[3, 3] = self._Q[4, 4] = q_b
             self._model_dt = dt
+        # Element writes through flat views: the same IEEE products as np.multiply(m, dt, out=...) on the
+        # blocks (elementwise, so bit for bit), at a third of the cost of three ufunc calls on strided views.
+        b, f, q = self._B_flat, self._F_flat, self._Q_flat
+        b[1], b[2], b[4], b[5] = m01 * dt, m02 * dt, m11 * dt, m12 * dt
+        f[3], f[4], f[8], f[9] = m01 * -dt, m02 * -dt, m11 * -dt, m12 * -dt
+        # M M^T stays numpy's product (BLAS may fuse its multiply-adds; a Python sum would round otherwise).
+        mmt = np.matmul(m, self._MT, out=self._MMT)
+        c = dt * self._gyro_var
+        q[0], q[1], q[5], q[6] = mmt.item(0) * c, mmt.item(1) * c, mmt.item(2) * c, mmt.item(3) * c
 
     def _set_measurement(self, ax: float, ay: float, az: float) -> bool:
         """Fill z and R in place from one accelerometer reading; False if it holds no tilt information."""
