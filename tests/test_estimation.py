@@ -172,6 +172,46 @@ def test_static_tilt_converges_from_level_prior() -> None:
     assert est.roll == pytest.approx(math.radians(-5.0), abs=1e-6)
 
 
+def _level_filter(**settings: float) -> AttitudeKalmanFilter:
+    kf = AttitudeKalmanFilter(spec("bmi088"), HZ, KalmanSettings(**settings))
+    for _ in range(2_000):
+        kf.update(_still())
+    return kf
+
+
+@pytest.mark.parametrize("grow", [True, False])
+def test_a_gap_lets_the_accelerometer_relevel_at_once(grow: bool) -> None:
+    # One second without samples while the chassis pitched 8 deg: with the covariance grown over the gap
+    # the first 0.1 s of readings re-level the estimate; without (sigma 0) the gate holds it back.
+    kf = _level_filter(gap_rate_sigma_deg_s=20.0 if grow else 0.0)
+    x0 = kf.x.copy()
+    kf.gap(1.0)
+    assert np.array_equal(kf.x, x0)  # the state stays, only its covariance grows
+    if grow:
+        assert kf.P[0, 0] >= math.radians(20.0) ** 2
+    for _ in range(20):
+        est = kf.update(_still(math.radians(8.0)))
+    err = abs(math.degrees(est.pitch) - 8.0)
+    assert err < 0.5 if grow else err > 4.0
+
+
+def test_gap_rejects_a_negative_duration() -> None:
+    kf = AttitudeKalmanFilter(spec("bmi088"), HZ)
+    with pytest.raises(ValueError, match="out of range"):
+        kf.gap(-0.1)
+
+
+@pytest.mark.parametrize("limit", [250.0, 1e5])
+def test_an_implausible_gyro_reading_is_not_integrated(limit: float) -> None:
+    # Four samples of a 300 deg/s spike on every axis would tilt the estimate by up to 6 deg.
+    kf = _level_filter(max_rate_deg_s=limit)
+    spike = ImuSample(np.full(3, math.radians(300.0)), _still().accel, DT)
+    for _ in range(4):
+        est = kf.update(spike)
+    moved = abs(math.degrees(est.pitch))
+    assert (moved < 0.1 and kf.gaps == 4) if limit < 300.0 else (moved > 2.0 and kf.gaps == 0)
+
+
 def test_gyro_bias_is_learned_at_rest() -> None:
     bias = np.radians([0.5, -0.8, 0.0])
     kf = AttitudeKalmanFilter(spec("bmi088"), HZ)

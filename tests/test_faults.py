@@ -178,6 +178,13 @@ def test_imu_dropout_holds_the_estimate_and_ages_it():
     assert all(r[0].imu_age == 0.0 for r in rows if r[4] > 0.94 or r[4] < 0.5)
 
 
+def test_the_loop_reports_a_dropout_to_the_estimator_once() -> None:
+    loop, _ = _rollout(with_faults(SHORT, "imu-dropout@t=0.5,for=0.4"), controller="passive")
+    assert loop.estimator.gaps == 1
+    clean, _ = _rollout(SHORT, controller="passive")
+    assert clean.estimator.gaps == 0  # a fault-free run never takes a gap
+
+
 def test_imu_dropout_keeps_the_noise_realisation():
     scen = dataclasses.replace(SHORT, imu_noise="bmi088")
     a = build_loop(scen, "passive", 0)

@@ -77,6 +77,18 @@ def update_many(estimator: Estimator, samples: Array, dt: float) -> Estimate:
     return est
 
 
+def gap(estimator: Estimator, seconds: float) -> None:
+    """Tell ``estimator`` that ``seconds`` passed with no IMU sample (a dropout), if it keeps a state.
+
+    Calls the estimator's own ``gap`` when it has one (the Kalman filter grows
+    its covariance); an estimator without memory (each reading stands alone)
+    has nothing to do.
+    """
+    fn = getattr(estimator, "gap", None)
+    if fn is not None:
+        fn(seconds)
+
+
 def imu_rows(samples: Array) -> list[list[float]]:
     """``samples`` as a list of rows of six floats, checked to be a non-empty (n, 6) array."""
     a = np.asarray(samples, dtype=float)

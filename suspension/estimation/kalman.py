@@ -72,6 +72,23 @@ figures so that the ``ideal`` preset's filter stays well posed; ``c``, ``tau``,
 ``n_sigma``, the gate and the prior are :class:`KalmanSettings`, chosen from
 the arguments above and not fitted to the evaluation run.
 
+**Gaps** (faults). Time ``T`` the filter cannot integrate, an IMU dropout
+(the closed loop reports its length through :meth:`AttitudeKalmanFilter.gap`)
+or a gyro reading above ``max_rate_deg_s`` on any axis (no chassis turns that
+fast; the sample's own interval is the gap), leaves the state where it was and
+grows its covariance:
+
+.. math::
+
+    P \leftarrow P + \operatorname{diag}(\sigma_g^2 T^2, \sigma_g^2 T^2, K_g^2 T, K_g^2 T, K_g^2 T)
+
+with ``sigma_g`` (``gap_rate_sigma_deg_s``) the chassis rate assumed unseen. So
+the first readings after the gap weigh against an uncertain attitude and
+re-level it at once; without the growth the filter resumed as sure of a
+stale attitude as before the gap and the accelerometer, weighted down while
+the chassis moves, took seconds to pull it back (``benchmarks/fault_estimate.py``).
+Fault-free runs never reach either branch, so their numbers do not change.
+
 Known limit: a turn-on accelerometer bias tilts the measured gravity and is
 not observable from these states (about 0.06 deg per mg); it sets the floor
 of the steady-state error.
@@ -129,6 +146,14 @@ class KalmanSettings:
     """Smallest accelerometer noise density used, m/s^2/sqrt(Hz): the best preset's (100 ug/sqrt(Hz))."""
     bias_sigma_floor: float = 1e-4
     """Smallest prior gyro-bias 1-sigma, rad/s."""
+    max_rate_deg_s: float = 250.0
+    """A gyro reading above this on any axis is a fault, not motion (the fastest fault-free chassis rate on
+    the training worlds, a 32 cm step and the drop, every controller, is 150 deg/s), deg/s: the reading is not
+    integrated and the sample counts as a gap (:meth:`AttitudeKalmanFilter.gap`)."""
+    gap_rate_sigma_deg_s: float = 20.0
+    """1-sigma chassis rate assumed over time the filter could not integrate (an IMU dropout, an implausible
+    gyro reading), deg/s: pitch and roll variance grow by ``(sigma T)^2`` over a gap of ``T`` s, so the
+    accelerometer re-levels the estimate as soon as readings return instead of over seconds."""
 
     def __post_init__(self) -> None:
         check_range("initial_tilt_sigma_deg", self.initial_tilt_sigma_deg, 0.01, 90.0, unit="deg")
@@ -139,6 +164,8 @@ class KalmanSettings:
         check_range("gyro_density_floor", self.gyro_density_floor, 1e-9, 1e-2, unit="rad/s/sqrt(Hz)")
         check_range("accel_density_floor", self.accel_density_floor, 1e-9, 1.0, unit="m/s^2/sqrt(Hz)")
         check_range("bias_sigma_floor", self.bias_sigma_floor, 1e-9, 1.0, unit="rad/s")
+        check_range("max_rate_deg_s", self.max_rate_deg_s, 1.0, 1e5, unit="deg/s")
+        check_range("gap_rate_sigma_deg_s", self.gap_rate_sigma_deg_s, 0.0, 1e4, unit="deg/s")
 
 
 def load_settings(path: str | Path | None = None) -> KalmanSettings:
@@ -223,6 +250,12 @@ class AttitudeKalmanFilter:
         self._slot = 0
         self._started = False
         self._gate2 = _gate2(s.gate_probability)
+        self._max_rate = math.radians(s.max_rate_deg_s)
+        self._gap_rate_var = math.radians(s.gap_rate_sigma_deg_s) ** 2
+        self._I5 = np.eye(5)
+        self._Q_gap = np.zeros((5, 5))
+        self.gaps = 0
+        """Gaps taken since reset (dropouts reported by :meth:`gap`, implausible gyro readings)."""
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -235,6 +268,30 @@ class AttitudeKalmanFilter:
         self._history = [0.0] * len(self._history)
         self._slot = 0
         self._started = False
+        self.gaps = 0
+
+    def gap(self, seconds: float) -> None:
+        """``seconds`` passed without a gyro reading the filter could integrate (an IMU dropout, a spike).
+
+        The state stays; its covariance grows (filterpy's ``predict`` with ``F = I``):
+        pitch and roll by ``(gap_rate_sigma * seconds)^2``, the biases by their random
+        walk over ``seconds``. Without it the filter would resume after a dropout as
+        sure of a stale attitude as before it, and the accelerometer (whose weight is
+        small while the chassis moves) would take seconds to pull it back.
+
+        Raises:
+            ValueError: If ``seconds`` is negative or not finite.
+        """
+        if not (math.isfinite(seconds) and seconds >= 0.0):
+            raise ValueError(f"gap of {seconds} s is out of range: allowed 0 or more, finite")
+        if seconds == 0.0 or not self._started:
+            return
+        q = self._Q_gap
+        q[0, 0] = q[1, 1] = self._gap_rate_var * seconds * seconds
+        q[2, 2] = q[3, 3] = q[4, 4] = self.bias_walk**2 * seconds
+        self.x, self.P = predict(self.x, self.P, self._I5, q)
+        self.P_prior = self.P
+        self.gaps += 1
 
     def _set_model(self, dt: float) -> None:
         """Fill F, B and Q in place for the current estimate and ``dt``."""
@@ -308,7 +365,11 @@ class AttitudeKalmanFilter:
 
     def _advance(self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, dt: float) -> None:
         """One sample: predict with the gyro over ``dt`` (not on the first), correct with the accelerometer."""
-        if self._started:
+        if self._started and max(abs(gx), abs(gy), abs(gz)) > self._max_rate:
+            # No chassis turns this fast: a fault (a spike, a saturated axis). Integrating it would tilt the
+            # estimate by rate x dt; the sample's interval counts as a gap instead.
+            self.gap(dt)
+        elif self._started:
             self._set_model(dt)
             u = self._u
             u[0, 0], u[1, 0], u[2, 0] = gx, gy, gz

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from suspension.estimation.base import Estimate, Estimator, euler_rates, update_many
+from suspension.estimation.base import gap as estimator_gap
 from suspension.estimation.factory import DEFAULT_ESTIMATOR, make_estimator
 from suspension.estimation.imu import ImuMount, ImuNoise
 from suspension.sim.rover import RoverSim
@@ -103,6 +104,9 @@ class ClosedLoop:
             self.noise.corrupt(clean)  # drawn and lost: after the dropout the noise is the fault-free one
             self.imu_age += self.control_dt
         else:
+            if self.imu_age > 0.0:
+                # Readings are back: the estimator learns how long it went without them.
+                estimator_gap(self.estimator, self.imu_age)
             self.sense(clean)
             self.imu_age = 0.0
         self._perceive(self.control_dt)

@@ -8,3 +8,5 @@ gate_probability: 0.99           # chi-square(2) quantile beyond which innovatio
 gyro_density_floor: 8.7e-5       # rad/s/sqrt(Hz): best preset's 0.005 deg/s/sqrt(Hz)
 accel_density_floor: 9.8e-4      # m/s^2/sqrt(Hz): best preset's 100 ug/sqrt(Hz)
 bias_sigma_floor: 1.0e-4         # rad/s
+max_rate_deg_s: 250.0            # a gyro reading above this (any axis) is a fault: not integrated, a gap
+gap_rate_sigma_deg_s: 20.0       # chassis rate assumed over a gap (dropout, implausible reading), deg/s
