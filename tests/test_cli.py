@@ -2,6 +2,8 @@
 
 import dataclasses
 import json
+import math
+import platform
 import subprocess
 import sys
 import zipfile
@@ -356,6 +358,37 @@ def test_each_rows_tolerance_comes_from_its_seed_spread():
         bl.compare(base, [dataclasses.replace(wide, peak_pitch_deg=15.0 + 1.1 * wide.tolerance_deg)], 0.5)[0].status
         == "WORSE"
     )
+
+
+def test_rounding_spread_widens_the_tolerance_and_the_success_range():
+    row = bl.Row("mpc", 0.32, 14.60, 3, 3, 8.0, 0.0, bl.MIN_TOLERANCE_DEG)
+    spread = row.with_rounding([dataclasses.replace(row, peak_pitch_deg=14.68, successes=2)])
+    assert spread.rounding_spread_deg == pytest.approx(0.08)
+    assert spread.tolerance_deg == pytest.approx(bl.ROUNDING_SPREAD_FACTOR * 0.08)
+    assert (spread.successes_min, spread.successes_max) == (2, 3)
+    verdict = bl.compare([spread], [dataclasses.replace(row, peak_pitch_deg=14.74, successes=2)], 0.5)[0]
+    assert verdict.status == "ok"  # within twice the spread, and a count another kernel also gave
+    assert bl.compare([spread], [dataclasses.replace(row, successes=1)], 0.5)[0].status == "SUCCESS CHANGED"
+    assert bl.compare([row], [dataclasses.replace(row, successes=2)], 0.5)[0].status == "SUCCESS CHANGED"
+    # A row whose rerun never crossed has no mean to differ by: its success range carries it.
+    lost = row.with_rounding([dataclasses.replace(row, peak_pitch_deg=math.nan, successes=0)])
+    assert lost.rounding_spread_deg == 0.0 and lost.successes_min == 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="OpenBLAS x86-64 kernels")
+def test_baseline_update_records_the_rounding_spread_of_each_row(capsys, tmp_path):
+    path = tmp_path / "b.json"
+    reruns = bl.rerun_under_kernels("paper", ["passive"])
+    assert set(reruns) == set(bl.ALT_KERNELS)
+    base = dataclasses.replace(Scenario(), seed=0)
+    rows = bl.with_rounding(bl.run(["passive"], base, bl.DEFAULT_HEIGHTS, bl.DEFAULT_EPISODES), reruns)
+    for r in rows:
+        # The passive springs hardly touch BLAS: their rows agree across kernels to far below a tolerance.
+        assert r.rounding_spread_deg is not None and r.rounding_spread_deg < 1e-3
+        assert r.successes_min == r.successes_max == r.successes
+    bl.write(path, rows, base, bl.DEFAULT_HEIGHTS, bl.DEFAULT_EPISODES, 0.5)
+    assert bl.rows_from(bl.load(path)) == rows
 
 
 def test_baseline_flags_a_controller_without_a_row(capsys, tmp_path):

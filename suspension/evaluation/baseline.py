@@ -9,6 +9,20 @@ same scenarios and fails when a row's peak pitch is worse than its baseline by
 more than its tolerance, **or better by more than it** (the code changed: update
 the baseline, so the table tracks the code), when its success count changes,
 or when a registered controller has no row.
+
+**Rounding.** Reruns are bit-identical on one machine, not across machines:
+numpy's matrix products and solves go through OpenBLAS, whose kernel (chosen
+for the CPU) fixes the order of the sums and whether they fuse multiply-adds.
+The PID and the passive springs move by ~1e-6 deg across kernels; the MPC,
+whose QP meets contact and joint limits, turns the same last-bit differences
+into a different episode, up to 0.2 deg on one seed. So ``baseline update``
+reruns the table under other kernels (:data:`ALT_KERNELS`, in subprocesses
+with ``OPENBLAS_CORETYPE``), records each row's *rounding spread*, the largest
+difference of its mean from this machine's, and the range of its success
+counts, and widens the row's tolerance to at least
+:data:`ROUNDING_SPREAD_FACTOR` times the spread; the check accepts any success
+count in the range. A check on another machine then fails for a changed code
+path, not for another CPU.
 """
 
 from __future__ import annotations
@@ -16,6 +30,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -38,6 +57,10 @@ MIN_TOLERANCE_DEG = 0.05
 moves the learned policy's figures by ~1e-5 deg between machines."""
 TOLERANCE_SE = 2.0
 """A row's tolerance in standard errors of its mean over the seeds (about a 95% interval)."""
+ALT_KERNELS = ("Prescott", "Sandybridge")
+"""OpenBLAS kernels ``baseline update`` reruns the table under (every x86-64 CPU with AVX runs both)."""
+ROUNDING_SPREAD_FACTOR = 2.0
+"""A row's tolerance is at least this many times its rounding spread (a third kernel may differ more)."""
 
 
 FIELD_HEIGHTS = (0.32,)
@@ -72,6 +95,28 @@ class Row:
     """Standard deviation of peak pitch over the crossing seeds, deg (NaN in files made before it was kept)."""
     tolerance_deg: float | None = None
     """This row's tolerance, deg: from its own seed spread (``None``: the file's flat tolerance)."""
+    rounding_spread_deg: float | None = None
+    """Largest difference of this row's mean under another BLAS kernel from this one's, deg (``None``: not
+    measured)."""
+    successes_min: int | None = None
+    """Fewest successes seen across the kernels (``None``: not measured; the count must then not change)."""
+    successes_max: int | None = None
+    """Most successes seen across the kernels."""
+
+    def with_rounding(self, others: Sequence[Row]) -> Row:
+        """This row with its rounding spread from the same row rerun under other kernels, tolerance widened."""
+        spread = max((abs(o.peak_pitch_deg - self.peak_pitch_deg) for o in others), default=0.0)
+        if not math.isfinite(spread):
+            spread = 0.0  # a row with no crossing on some kernel: the success range says it
+        counts = [self.successes, *(o.successes for o in others)]
+        tol = max(self.tolerance_deg or MIN_TOLERANCE_DEG, ROUNDING_SPREAD_FACTOR * spread)
+        return dataclasses.replace(
+            self,
+            rounding_spread_deg=round(spread, 4),
+            successes_min=min(counts),
+            successes_max=max(counts),
+            tolerance_deg=round(tol, 4),
+        )
 
     @classmethod
     def from_result(cls, result: ControllerResult, height: float) -> Row:
@@ -183,6 +228,54 @@ def row_tolerance(row: Row, default: float) -> float:
     return default if row.tolerance_deg is None else row.tolerance_deg
 
 
+def _successes_ok(b: Row, successes: int) -> bool:
+    """Whether a rerun's success count matches the baseline row's (its range across kernels, if measured)."""
+    if b.successes_min is None or b.successes_max is None:
+        return successes == b.successes
+    return b.successes_min <= successes <= b.successes_max
+
+
+def rerun_under_kernels(protocol: str, controllers: Sequence[str], progress: bool = False) -> dict[str, list[Row]]:
+    """The table rerun under each of :data:`ALT_KERNELS` (``baseline update --no-rounding``, a subprocess each).
+
+    Returns an empty mapping on a CPU other than x86-64 (its OpenBLAS has other kernels), so the rows
+    keep their seed-spread tolerances there.
+
+    Raises:
+        RuntimeError: If a rerun fails.
+    """
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return {}
+    out: dict[str, list[Row]] = {}
+    with tempfile.TemporaryDirectory(prefix="suspension-baseline-") as tmp:
+        for kernel in ALT_KERNELS:
+            path = Path(tmp) / f"{kernel}.json"
+            cmd = [sys.executable, "-m", "suspension.evaluation.cli", "baseline", "update", "--protocol", protocol]
+            cmd += ["--file", str(path), "--no-rounding", "--controller", ",".join(controllers)]
+            cmd += [] if progress else ["--no-progress"]
+            if progress:
+                print(f"rerunning the table under OpenBLAS kernel {kernel}", file=sys.stderr, flush=True)
+            env = {**os.environ, "OPENBLAS_CORETYPE": kernel}
+            done = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=None if progress else subprocess.PIPE)
+            if done.returncode != 0:
+                err = (done.stderr or b"").decode(errors="replace").strip().splitlines()
+                raise RuntimeError(f"the rerun under kernel {kernel} failed: {err[-1] if err else done.returncode}")
+            out[kernel] = rows_from(load(path))
+    return out
+
+
+def with_rounding(rows: Sequence[Row], reruns: dict[str, list[Row]]) -> list[Row]:
+    """Each row with its rounding spread and success range from ``reruns`` (rows unchanged if none)."""
+    if not reruns:
+        return list(rows)
+    by_key = [{(r.controller, r.height): r for r in rr} for rr in reruns.values()]
+    out = []
+    for r in rows:
+        key = (r.controller, r.height)
+        out.append(r.with_rounding([k[key] for k in by_key if key in k]))
+    return out
+
+
 def compare(baseline: Sequence[Row], now: Sequence[Row], tolerance: float) -> list[Verdict]:
     """Verdicts for every (controller, height) in either table."""
     old = {(r.controller, r.height): r for r in baseline}
@@ -194,7 +287,7 @@ def compare(baseline: Sequence[Row], now: Sequence[Row], tolerance: float) -> li
             status = "NO BASELINE"
         elif n is None:
             status = "MISSING"
-        elif n.successes != b.successes:
+        elif not _successes_ok(b, n.successes):
             status = "SUCCESS CHANGED"
         elif n.peak_pitch_deg > b.peak_pitch_deg + row_tolerance(b, tolerance):
             status = "WORSE"
@@ -213,7 +306,8 @@ def markdown(verdicts: Sequence[Verdict], tolerance: float) -> str:
         return "-" if x is None or not math.isfinite(x) else f"{x:.2f}"
 
     lines = [
-        "Peak-pitch regression check (each row's tolerance from its seed spread; success must not change)",
+        "Peak-pitch regression check (each row's tolerance from its seed spread and its rounding spread across BLAS "
+        "kernels; success must stay within the counts seen across kernels)",
         "",
         "| controller | step m | peak pitch deg (baseline) | peak pitch deg (now) | change | tolerance deg "
         "| success (baseline) | success (now) | cross s (baseline) | cross s (now) | status |",
@@ -222,11 +316,15 @@ def markdown(verdicts: Sequence[Verdict], tolerance: float) -> str:
     for v in verdicts:
         b, n = v.baseline, v.now
         tol = f"{row_tolerance(b, tolerance):.2f}" if b else "-"
+        succ = "-"
+        if b:
+            lo, hi = b.successes_min, b.successes_max
+            succ = f"{b.successes}/{b.episodes}" + (f" ({lo}-{hi})" if lo is not None and lo != hi else "")
         change = f"{n.peak_pitch_deg - b.peak_pitch_deg:+.2f}" if b and n else "-"
         lines.append(
             f"| {v.controller} | {v.height:.2f} | {f(b.peak_pitch_deg if b else None)} | "
             f"{f(n.peak_pitch_deg if n else None)} | {change} | {tol} | "
-            f"{f'{b.successes}/{b.episodes}' if b else '-'} | {f'{n.successes}/{n.episodes}' if n else '-'} | "
+            f"{succ} | {f'{n.successes}/{n.episodes}' if n else '-'} | "
             f"{f(b.time_to_cross_s if b else None)} | {f(n.time_to_cross_s if n else None)} | {v.status} |"
         )
     failed = [v for v in verdicts if v.failed]

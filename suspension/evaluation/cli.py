@@ -333,6 +333,13 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_examples("suspension-eval baseline update", "suspension-eval baseline update --file my_table.json"),
     )
     _table_flags(update)
+    update.add_argument(
+        "--no-rounding",
+        action="store_true",
+        help="skip the reruns under other BLAS kernels (rounding spread and success range not recorded; with "
+        "--controller, only those rows are written)",
+    )
+    update.add_argument("--controller", default="all", help=argparse.SUPPRESS)
     _progress_flag(update)
     base.set_defaults(func=_baseline)
 
@@ -816,13 +823,18 @@ def _baseline(args: argparse.Namespace) -> int:
         base = dataclasses.replace(Scenario(), seed=0)
         heights, episodes = bl.protocol_plan(protocol)
         tol = bl.DEFAULT_TOLERANCE_DEG
-        controllers = available()
+        controllers = _controllers(args.controller) if args.no_rounding else available()
     bar = Progress(len(controllers) * len(heights) * episodes, not args.no_progress)
     try:
         rows = bl.run(controllers, base, heights, episodes, on_episode=bar, world=protocol.world)
     finally:
         bar.close()
     if args.action == "update":
+        if not args.no_rounding:
+            try:
+                rows = bl.with_rounding(rows, bl.rerun_under_kernels(args.protocol, controllers, not args.no_progress))
+            except RuntimeError as exc:
+                raise CliError(str(exc)) from None
         bl.write(path, rows, base, heights, episodes, tol, protocol.name)
         print(bl.markdown(bl.compare(rows, rows, tol), tol))
         print(f"\nwrote {path}")

@@ -1,19 +1,19 @@
 # MPC settings, written by
-#   python -m suspension.training.tuning mpc --budget 80 --seed 0 --heights 0.26 0.29 0.31 --train-seeds 1000
-# optuna study runs/tuning/mpc_study.db
-# training cost 19.851, peak pitch 11.42, 12.99, 14.06 deg, failures 0
+#   python -m suspension.training.tuning mpc --protocol field --budget 40 --seed 0 --start suspension/controllers/configs/mpc_paper.yaml --prune --heights 0.32 0.29 0.26 --train-seeds 1000 1001 1002 1003 1004 1005 1006 1007
+# optuna study runs/tuning/mpc_field_study.db
+# training cost 20.352, peak pitch 14.61, 14.62, 14.59, 14.60, 14.63, 14.63, 14.63, 14.60, 12.99, 13.01, 12.98, 12.99, 13.03, 13.03, 13.03, 13.32, 11.43, 11.45, 11.43, 11.42, 11.47, 11.46, 11.46, 11.42 deg, failures 0
 horizon: 50
 dt: null
-q_pitch: 0.281777
+q_pitch: 0.421488
 q_roll: 100.0
-q_contact: 21173.261622
-r_effort: 0.233819
-r_rate: 0.699928
-rate_limit: 6.192522
+q_contact: 45.457794
+r_effort: 5.302954
+r_rate: 0.0526
+rate_limit: 1.573099
 reach_margin: 0.01
-ramp_length: 0.127118
-ramp_end: 0.214524
-bias_decay: 0.853514
+ramp_length: 0.108573
+ramp_end: 0.018572
+bias_decay: 0.001696
 reference: plan
 terminal: dare
 solver: osqp
