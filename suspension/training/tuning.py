@@ -47,14 +47,18 @@ search on the same training episodes, over the settings that shape its plan
 (:data:`MPC_TUNED`: the planned-lift ramp, the pitch, contact, effort and rate
 weights, the rate limit and the fade of the model-mismatch feedback); the
 horizon, the reference, the solver and its caps are not tuned. Weights are
-searched in log space. The shipped ``configs/mpc.yaml`` (its own posture plan as
-reference) came from::
+searched in log space.
 
-    python -m suspension.training.tuning mpc --budget 80 --seed 0
+Both shipped files came from the field protocol's training worlds, each search
+started from the paper-protocol tuning it replaced (``configs/pid_paper.yaml``,
+``configs/mpc_paper.yaml``, kept beside them); each file's header records its
+command. The MPC's::
 
-The shipped ``configs/pid.yaml`` came from the field protocol's training worlds,
-its search started from ``configs/pid_paper.yaml`` (the paper-protocol tuning
-it replaced); its header records the command.
+    python -m suspension.training.tuning mpc --protocol field --budget 40 --seed 0 --prune \
+        --start suspension/controllers/configs/mpc_paper.yaml --study runs/tuning/mpc_field_study.db
+
+(``configs/mpc_paper.yaml`` itself came from ``python -m suspension.training.tuning mpc
+--budget 80 --seed 0``, from ``configs/mpc_start.yaml``.)
 """
 
 from __future__ import annotations
