@@ -76,7 +76,7 @@ import numpy as np
 import yaml
 
 from suspension.controllers.pid import CONFIG_DIR, DEFAULT_CONFIG, PIDController, PIDSettings
-from suspension.settings import to_dict
+from suspension.settings import from_mapping, to_dict
 
 TRAIN_HEIGHTS = (0.26, 0.29, 0.31)
 """Default training step heights, m (inside 25-32 cm, not the evaluation heights)."""
@@ -251,6 +251,7 @@ def tune(
     span: float = 1.0,
     study_path: Path | None = None,
     verbose: bool = True,
+    fixed: dict[str, Any] | None = None,
 ) -> tuple[Any, float]:
     """Optuna TPE search (seeded, sequential) over the PID's or the MPC's tuned settings.
 
@@ -268,6 +269,8 @@ def tune(
         span: Search ranges narrowed around ``base`` (:func:`_ranges`; 1: the full ranges).
         study_path: SQLite file holding the study (``None``: in memory).
         verbose: Print every improvement.
+        fixed: Untuned settings that ``base`` carries in place of its start file's (``--set``); recorded
+            in the study's training set, so a study is never resumed under other fixed settings.
 
     Returns:
         The best settings and their cost.
@@ -299,6 +302,8 @@ def tune(
     }
     if span < 1.0:
         training["span"] = span
+    if fixed:
+        training["set"] = dict(sorted(fixed.items()))
     stored = study.user_attrs.get("training")
     if stored is not None and stored != training:
         raise SettingsError(
@@ -335,6 +340,29 @@ def tune(
         study.optimize(objective, n_trials=remaining)
     best = _suggest(optuna.trial.FixedTrial(study.best_trial.params), base, ranges)
     return best, float(study.best_value)
+
+
+def _parse_set(items: Sequence[str], base: Any) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items as settings (values read as YAML scalars), refusing tuned and unknown keys.
+
+    Raises:
+        SettingsError: On a malformed item, an unknown key or a key the search moves.
+    """
+    from suspension.settings import SettingsError
+
+    names = {f.name for f in dataclasses.fields(base)}
+    tuned = set(_ranges(base))
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SettingsError(f"--set {item!r}: expected KEY=VALUE")
+        if key not in names:
+            raise SettingsError(f"--set {key}: unknown setting; allowed: {', '.join(sorted(names - tuned))}")
+        if key in tuned:
+            raise SettingsError(f"--set {key}: the search moves it; allowed: {', '.join(sorted(names - tuned))}")
+        out[key] = yaml.safe_load(value)
+    return out
 
 
 def write_settings(settings: Any, path: Path, header: str) -> None:
@@ -380,6 +408,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="search within the start +/- SPAN x each range's width (0 < SPAN <= 1; default 1: the full ranges)",
     )
     p.add_argument("--start", type=Path, help="starting YAML (default: configs/pid_start.yaml, configs/mpc_start.yaml)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an untuned setting overriding the start's for the whole search, e.g. horizon=25 (repeatable)",
+    )
     p.add_argument("--out", type=Path, help="output YAML (default: configs/pid.yaml, configs/mpc.yaml)")
     p.add_argument(
         "--study", type=Path, help="optuna study, SQLite (a rerun resumes it; default: runs/tuning/CONTROLLER_study.db)"
@@ -418,6 +453,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = args.out or (DEFAULT_CONFIG if args.controller == "pid" else MPC_CONFIG)
     try:
         base = cls.load(start)
+        fixed = _parse_set(args.set, base)
+        base = from_mapping(cls, {**to_dict(base), **fixed}, where="--set")
         check_writable(out, directory=False)  # fail now, not after the search
     except (OSError, SettingsError, OutputError) as exc:
         p.error(f"{exc}")
@@ -440,12 +477,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             prune=args.prune,
             span=args.span,
             study_path=study,
+            fixed=fixed,
         )
     except SettingsError as exc:
         p.error(f"{exc}")
     final, peaks, fails = training_cost(best, args.heights, args.train_seeds, args.protocol)
     start_arg = (f" --start {args.start}" if args.start else "") + (" --prune" if args.prune else "")
     start_arg += f" --span {args.span}" if args.span < 1.0 else ""
+    start_arg += "".join(f" --set {item}" for item in args.set)
     header = (
         f"{args.controller.upper()} settings, written by\n"
         f"  python -m suspension.training.tuning {args.controller} --protocol {args.protocol} --budget {args.budget} "
