@@ -242,6 +242,22 @@ def test_tuning_cli_keeps_to_the_train_split(tmp_path, capsys) -> None:
     assert not (tmp_path / "s.db").exists()  # nothing written before the input is valid
 
 
+def test_tuning_set_fixes_untuned_settings_and_refuses_tuned_ones(tmp_path, capsys) -> None:
+    from suspension.training.tuning import _parse_set
+    from suspension.training.tuning import main as tune_main
+
+    base = MPCSettings.load()
+    assert _parse_set(["horizon=25", "solver=daqp"], base) == {"horizon": 25, "solver": "daqp"}
+    for bad, why in (("q_pitch=1", "the search moves it"), ("nope=1", "unknown setting"), ("horizon", "KEY=VALUE")):
+        with pytest.raises(SystemExit) as exc:
+            tune_main(["mpc", "--budget", "0", "--set", bad, "--study", str(tmp_path / "s.db")])
+        assert exc.value.code == 2 and why in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        tune_main(["mpc", "--budget", "0", "--set", "horizon=0", "--study", str(tmp_path / "s.db")])
+    assert exc.value.code == 2 and "horizon=0 is out of range" in capsys.readouterr().err
+    assert not (tmp_path / "s.db").exists()
+
+
 def test_tuning_field_worlds_and_the_pruning_bound() -> None:
     from suspension.training.tuning import _cost, training_cost
 
