@@ -11,8 +11,8 @@ and solve) median <= 1.0 ms and p99 <= 2.5 ms on the 32 cm step.
 Part 2, solvers: the MPC on the 32 cm step with each QP solver (OSQP through
 its own API, the others through qpsolvers): peak pitch, solve-time median and
 p99 for horizons 25 and 50, controller-call median, fallbacks (failed solves
-that reused the plan). Target for the default (OSQP, horizon 50): solve median
-under 1 ms and p99 under 5 ms.
+that reused the plan). Target for the shipped settings (OSQP, the horizon of
+``configs/mpc.yaml``): solve median under 1 ms and p99 under 5 ms.
 
 Prints markdown tables; exits 1 when a Part 1 target is missed.
 
@@ -27,7 +27,7 @@ import sys
 import numpy as np
 
 from suspension.controllers import make
-from suspension.controllers.mpc import make_mpc
+from suspension.controllers.mpc import MPCSettings, make_mpc
 from suspension.evaluation.floor import floor_deg
 from suspension.evaluation.harness import run_episode
 from suspension.task.scenario import Scenario
@@ -122,13 +122,14 @@ def main() -> int:
                     failures.append(f"{name} failed to cross {h} m on some seed")
 
     print("\n## MPC solvers on the 32 cm step (seed 0)\n")
+    shipped = MPCSettings.load().horizon
     print(
-        f"solve-time target for the default (osqp, horizon 50): median < {SOLVE_MEDIAN_US:.0f} us, "
+        f"solve-time target for the shipped settings (osqp, horizon {shipped}): median < {SOLVE_MEDIAN_US:.0f} us, "
         f"p99 < {SOLVE_P99_US:.0f} us\n"
     )
     print("| horizon | solver | peak pitch deg | crossed | solve median us | solve p99 us | call us | fallbacks |")
     print("|---|---|---|---|---|---|---|---|")
-    for horizon in (25, 50):
+    for horizon in sorted({25, 50, shipped}):
         for solver in args.solvers:
             ctrl = make_mpc(solver=solver, horizon=horizon)
             m = run_episode(ctrl, Scenario(), 0).metrics
@@ -139,8 +140,8 @@ def main() -> int:
                 f"{p99:.0f} | {m['ctrl_time_median_us']:.0f} | {ctrl.fallbacks} |",
                 flush=True,
             )
-            if solver == "osqp" and horizon == 50 and not (med < SOLVE_MEDIAN_US and p99 < SOLVE_P99_US):
-                failures.append(f"osqp horizon 50 solve time median {med:.0f} us / p99 {p99:.0f} us over target")
+            if solver == "osqp" and horizon == shipped and not (med < SOLVE_MEDIAN_US and p99 < SOLVE_P99_US):
+                failures.append(f"osqp horizon {shipped} solve time median {med:.0f} us / p99 {p99:.0f} us over target")
 
     print()
     for f in failures:
