@@ -95,12 +95,16 @@ def test_mpc_bad_settings_are_clear_errors() -> None:
         make_mpc(horizn=10)
 
 
-def test_mpc_preview_is_at_least_one_second() -> None:
+def test_mpc_preview_reaches_the_start_of_the_planned_lift() -> None:
+    # At the default speed the preview must see a face before a wheel reaches the start of its planned
+    # lift (a wheel radius plus the ramp ahead of the face), or the plan would start the lift late.
     from suspension.sim.physics import PhysicsSettings
+    from suspension.sim.scene import WHEEL_RADIUS
 
     s = MPCSettings.load()
     assert s.dt is None  # the model step is the control period the loop hands over
-    assert s.horizon * PhysicsSettings().control_dt >= 1.0
+    preview_m = s.horizon * PhysicsSettings().control_dt * Scenario().speed
+    assert preview_m >= WHEEL_RADIUS + s.ramp_length
 
 
 # ------------------------------------------------------------------ PID

@@ -1,4 +1,4 @@
-"""Rerunnable tuning of the PID's gains and pose schedule on simulated traversals.
+r"""Rerunnable tuning of the PID's gains and pose schedule on simulated traversals.
 
 Procedure (``python -m suspension.training.tuning pid [--protocol field]``):
 
@@ -55,7 +55,12 @@ started from the paper-protocol tuning it replaced (``configs/pid_paper.yaml``,
 command. The MPC's::
 
     python -m suspension.training.tuning mpc --protocol field --budget 40 --seed 0 --prune \
-        --start suspension/controllers/configs/mpc_paper.yaml --study runs/tuning/mpc_field_study.db
+        --start suspension/controllers/configs/mpc_paper.yaml --set horizon=25 \
+        --study runs/tuning/mpc_field_h25_study.db
+
+(``--set`` fixes a setting the search does not move; the horizon is 25 steps,
+not the start's 50, because the same study at 50 gave a controller call over
+the 1 ms target on training episodes at no lower training cost.)
 
 (``configs/mpc_paper.yaml`` itself came from ``python -m suspension.training.tuning mpc
 --budget 80 --seed 0``, from ``configs/mpc_start.yaml``.)
