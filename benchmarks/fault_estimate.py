@@ -17,13 +17,16 @@ Prints the table; exits 0 (a measurement, no target).
 
 ``--no-gaps`` runs the filter without its gap handling (``gap_rate_sigma_deg_s``
 0, ``max_rate_deg_s`` 1e5: spikes integrated, nothing grown over a dropout), to
-show what the handling is worth.
+show what the handling is worth. ``--rates`` also prints the fastest gyro reading of
+fault-free episodes (passive, pid, mpc on the 32 cm step and the drop, paper and
+field worlds of the same training seed): the evidence for ``max_rate_deg_s``.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import Any
 
 import numpy as np
 
@@ -45,6 +48,7 @@ def main() -> int:
     p.add_argument("--seed", type=int, default=1000, help="episode seed (default: a training seed)")
     p.add_argument("--step-height", type=float, default=0.31, help="step height, m (default: a training height)")
     p.add_argument("--no-gaps", action="store_true", help="the filter without its gap handling (for comparison)")
+    p.add_argument("--rates", action="store_true", help="also the fastest gyro reading of fault-free episodes")
     args = p.parse_args()
     base = Scenario(step_height=args.step_height)
     settings = load_settings()
@@ -68,7 +72,38 @@ def main() -> int:
         fired = float(ep.metrics["fault_fired_s"])
         cells = [f"{float(np.interp(fired + dt, t, err)):+.2f}" for dt in AFTER]
         print(f"| {spec} | {fired:.2f} | " + " | ".join(cells) + " |")
+    if args.rates:
+        fastest = max(_fastest_gyro(name, terrain, proto, args.seed) for name, terrain, proto in _RATE_RUNS)
+        print(
+            f"\nfastest gyro reading, fault-free, {len(_RATE_RUNS)} episodes (passive, pid, mpc x step 0.32 m, drop x "
+            f"paper, field; seed {args.seed}): {fastest:.0f} deg/s (the filter's limit: "
+            f"{settings.max_rate_deg_s:g} deg/s)"
+        )
     return 0
+
+
+_RATE_RUNS = [(n, t, p) for n in ("passive", "pid", "mpc") for t in ("step", "drop") for p in ("paper", "field")]
+
+
+def _fastest_gyro(name: str, terrain: str, protocol: str, seed: int) -> float:
+    """The largest |gyro| reading (any axis, deg/s) the estimator sees in one fault-free episode."""
+    from suspension.task import protocol as protocols
+
+    base = Scenario(step_height=0.32) if terrain == "step" else Scenario(terrain=terrain)
+    scenario = protocols.load(protocol).world(base, seed)
+    ctrl = make(name)
+    loop = build_loop(scenario, ctrl.actuation, seed)
+    seen = [0.0]
+    estimator: Any = loop.estimator  # the Kalman filter (it has update_many)
+    many = estimator.update_many
+
+    def spy(samples: np.ndarray, dt: float) -> object:
+        seen[0] = max(seen[0], float(np.max(np.abs(samples[:, :3]))))
+        return many(samples, dt)
+
+    estimator.update_many = spy
+    run_episode(ctrl, scenario, seed, loop)
+    return float(np.degrees(seen[0]))
 
 
 if __name__ == "__main__":

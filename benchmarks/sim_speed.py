@@ -55,7 +55,6 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
-from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -99,9 +98,6 @@ def run(actuation: str) -> tuple[float, float, float]:
 class Layers:
     """Each measured layer, built once; every method returns (seconds, control steps) for one run."""
 
-    last_calls: ClassVar[list[tuple[Callable[..., object], tuple[object, ...]]]] = []
-    """The recorded filterpy calls of the latest instance (for the table's note)."""
-
     def __init__(self) -> None:
         self.scenario = Scenario()
         self.loop = build_loop(self.scenario, "passive")
@@ -117,7 +113,7 @@ class Layers:
         self._action = 0
         self._env_done = False
         self._episode_steps = len(harness.run_episode(self.passive, self.scenario, 0, self.loop).trace["t"])
-        self._filterpy_calls = Layers.last_calls = self._record_filterpy_calls()
+        self._filterpy_calls = self._record_filterpy_calls()
 
     def _record_filterpy_calls(self) -> list[tuple[Callable[..., object], tuple[object, ...]]]:
         """filterpy's predict and update calls of one closed-loop run, with copies of their arguments."""
@@ -203,8 +199,9 @@ class Layers:
         return (times[1] - times[0]) / 3.0, self._episode_steps
 
 
-def ratios(rounds: int) -> dict[str, list[float]]:
-    """Per round, each layer's rate as a fraction of the raw rate timed just before and after it."""
+def ratios(rounds: int) -> tuple[dict[str, list[float]], float]:
+    """Per round, each layer's rate as a fraction of the raw rate timed just before and after it; and the
+    filterpy calls per control step of the replayed run."""
     layers = Layers()
     measured: dict[str, Callable[[], tuple[float, int]]] = {
         "sim": layers.sim_step,
@@ -225,7 +222,7 @@ def ratios(rounds: int) -> dict[str, list[float]]:
             out[name].append(raw_per_step * steps / seconds)
             out["raw"].append(before[1] / before[0])
             before = after
-    return out
+    return out, len(layers._filterpy_calls) / RATIO_STEPS
 
 
 def main() -> int:
@@ -256,7 +253,7 @@ def main() -> int:
         )
 
     print()
-    res = ratios(args.rounds)
+    res, per_step = ratios(args.rounds)
     raw_rate = statistics.median(res.pop("raw"))
     print(f"| layer (interleaved with raw mj_step, {args.rounds} rounds) ", end="")
     print("| fraction of raw (median) | min | max | target |")
@@ -275,7 +272,6 @@ def main() -> int:
                 verdict += f" (moonshot {MOONSHOT[name]:.0%}: {'met' if med >= MOONSHOT[name] else 'not met'})"
         print(f"| {name} | {med:.0%} | {min(values):.0%} | {max(values):.0%} | {verdict} |")
     fp = statistics.median(res["filterpy calls alone"])
-    per_step = len(Layers.last_calls) / RATIO_STEPS
     nokf = statistics.median(res["closed loop, no KF"])
     print(
         f"\nfilterpy's predict and update alone ({per_step:.1f} calls per control step, replayed back to back on the "

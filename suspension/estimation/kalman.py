@@ -147,9 +147,10 @@ class KalmanSettings:
     bias_sigma_floor: float = 1e-4
     """Smallest prior gyro-bias 1-sigma, rad/s."""
     max_rate_deg_s: float = 250.0
-    """A gyro reading above this on any axis is a fault, not motion (the fastest fault-free chassis rate on
-    the training worlds, a 32 cm step and the drop, every controller, is 150 deg/s), deg/s: the reading is not
-    integrated and the sample counts as a gap (:meth:`AttitudeKalmanFilter.gap`)."""
+    """A gyro reading above this on any axis is a fault, not motion, deg/s (the fastest fault-free chassis
+    rate on a training seed's worlds, a 32 cm step and the drop, is 150 deg/s:
+    ``benchmarks/fault_estimate.py --rates``): the reading is not integrated and the sample counts as a gap
+    (:meth:`AttitudeKalmanFilter.gap`)."""
     gap_rate_sigma_deg_s: float = 20.0
     """1-sigma chassis rate assumed over time the filter could not integrate (an IMU dropout, an implausible
     gyro reading), deg/s: pitch and roll variance grow by ``(sigma T)^2`` over a gap of ``T`` s, so the
