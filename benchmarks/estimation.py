@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from suspension.controllers import make
-from suspension.estimation.base import Array, Estimate, Estimator, ImuSample
+from suspension.estimation.base import Array, Estimate, Estimator, ImuSample, update_many
 from suspension.estimation.imu import PRESETS, ImuNoise, spec
 from suspension.estimation.kalman import AccelTiltEstimator, AttitudeKalmanFilter
 from suspension.evaluation.harness import run_episode
@@ -106,19 +106,25 @@ def record(name: str, controller, scenario: Scenario) -> Recording:  # type: ign
 
 
 def run_estimator(est: Estimator, noisy: Array, dt: float, per: int) -> tuple[Array, Array]:
-    """Estimates at each control-step end, and the per-update times in ns."""
+    """Estimates at each control-step end, and the cost per IMU sample in ns of each call.
+
+    Fed as the closed loop feeds it: the reset reading alone, then one call per
+    control period of ``per`` samples (:func:`~suspension.estimation.base.update_many`:
+    the Kalman filter's correction period; Madgwick row by row).
+    """
     est.reset(seed=0)
     n = (len(noisy) - 1) // per
     out = np.empty((n, 2))
-    times = np.empty(len(noisy))
-    e: Estimate | None = None
-    for i, row in enumerate(noisy):
-        s = ImuSample(row[:3], row[3:], dt)
+    times = np.empty(n + 1)
+    t0 = time.perf_counter_ns()
+    update_many(est, noisy[:1], dt)
+    times[0] = time.perf_counter_ns() - t0
+    for i in range(n):
+        chunk = noisy[1 + i * per : 1 + (i + 1) * per]
         t0 = time.perf_counter_ns()
-        e = est.update(s)
-        times[i] = time.perf_counter_ns() - t0
-        if i > 0 and i % per == 0:
-            out[i // per - 1] = (e.pitch, e.roll)
+        e = update_many(est, chunk, dt)
+        times[i + 1] = (time.perf_counter_ns() - t0) / per
+        out[i] = (e.pitch, e.roll)
     return out, times
 
 
@@ -220,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"peak {w['roll_peak_trav']:.2f}; episode pitch peak {w['pitch_peak_ep']:.2f} deg"
             )
     for name, c in cost.items():
-        print(f"cost per update (pitch and roll together), {name:10s}: median {np.median(c):6.1f} us")
+        print(f"cost per IMU sample (pitch and roll together), {name:10s}: median {np.median(c):6.1f} us")
     failures = []
     for r in rows:
         if r["preset"] != TARGET_PRESET or r["estimator"] != "kalman":
@@ -238,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
                 failures.append(f"{r['run']}: {k} {m[k]:.3f} not better than Madgwick's {mad['median'][k]:.3f}")
     kc = float(np.median(cost["kalman"]))
     if kc >= TARGET_COST_US:
-        failures.append(f"kalman cost {kc:.1f} us >= {TARGET_COST_US}")
+        failures.append(f"kalman cost {kc:.1f} us per sample >= {TARGET_COST_US}")
     if args.out:
         with open(args.out, "w") as fh:
             json.dump({"rows": rows, "cost_us": {k: float(np.median(v)) for k, v in cost.items()}}, fh, indent=1)
@@ -247,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(
         f"targets met (bmi088: pitch RMS <= {TARGET_PITCH_RMS_DEG} deg, peak <= {TARGET_PITCH_PEAK_DEG} deg over "
-        f"the traversal, better than Madgwick; cost < {TARGET_COST_US:.0f} us)"
+        f"the traversal, better than Madgwick; cost < {TARGET_COST_US:.0f} us per sample)"
     )
     return 0
 

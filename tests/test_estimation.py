@@ -315,18 +315,17 @@ class _ThroughKalmanFilterObject(AttitudeKalmanFilter):
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self._ref.H = self.H
 
-    def _advance(self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, dt: float) -> None:
+    def _predict(self) -> None:
         kf = self._ref
         kf.x, kf.P = self.x, self.P
-        if self._started:
-            self._set_model(dt)
-            self._u[:, 0] = (gx, gy, gz)
-            kf.predict(u=self._u, B=self._B, F=self._F, Q=self._Q)
-            self.x, self.P = kf.x, kf.P
-        self._started = True
-        if self._set_measurement(ax, ay, az):
-            kf.update(self._z, R=self._R)
-            self.x, self.P = kf.x, kf.P
+        kf.predict(u=self._u, B=self._B, F=self._F, Q=self._Q)
+        self.x, self.P = kf.x, kf.P
+
+    def _correct(self) -> None:
+        kf = self._ref
+        kf.x, kf.P = self.x, self.P
+        kf.update(self._z, R=self._R)
+        self.x, self.P = kf.x, kf.P
 
 
 def _hard_imu(n: int, seed: int = 0) -> np.ndarray:
@@ -349,9 +348,9 @@ def test_functional_filterpy_steps_equal_the_kalman_filter_object_bit_for_bit(pr
     fast, ref = AttitudeKalmanFilter(spec(preset), HZ), _ThroughKalmanFilterObject(spec(preset), HZ)
     rows = _hard_imu(1500)
     skipped = gated = 0
-    for row in rows:
-        a = fast.update(ImuSample(row[:3], row[3:], DT))
-        b = ref.update(ImuSample(row[:3], row[3:], DT))
+    for period in np.array_split(rows, 375):  # 4 rows per call, as a control period
+        a = fast.update_many(period, DT)
+        b = ref.update_many(period, DT)
         assert fast._departure == max(fast._history)  # the incrementally kept window maximum is exact
         skipped += fast._departure >= GRAVITY
         gated += fast._R[0, 1] != 0.0
@@ -361,7 +360,7 @@ def test_functional_filterpy_steps_equal_the_kalman_filter_object_bit_for_bit(pr
     assert skipped > 0 and gated > 0  # both guards were exercised
 
 
-def test_update_many_equals_update_per_sample() -> None:
+def test_memoryless_estimators_update_many_equals_update_per_sample() -> None:
     rows = _hard_imu(403, seed=1)
     truth = Estimate(0.1, -0.2, 0.3, -0.4)
     for name in ESTIMATORS:
@@ -371,6 +370,8 @@ def test_update_many_equals_update_per_sample() -> None:
             for row in chunk:
                 want = one.update(ImuSample(row[:3], row[3:], DT))
             got = many.update_many(chunk, DT)  # type: ignore[attr-defined]
+            if name == "kalman":
+                continue  # one correction per call: compared with the per-sample filter below
             assert (got.pitch, got.roll, got.pitch_rate, got.roll_rate) == (
                 want.pitch,
                 want.roll,
@@ -382,6 +383,74 @@ def test_update_many_equals_update_per_sample() -> None:
             many.update_many(np.zeros((0, 6)), DT)  # type: ignore[attr-defined]
         with pytest.raises(ValueError, match=r"got \(4, 5\)"):
             many.update_many(np.zeros((4, 5)), DT)  # type: ignore[attr-defined]
+
+
+def test_one_row_period_is_update() -> None:
+    one, many = AttitudeKalmanFilter(spec("bmi088"), HZ), AttitudeKalmanFilter(spec("bmi088"), HZ)
+    for row in _hard_imu(200, seed=2):
+        want = one.update(ImuSample(row[:3], row[3:], DT))
+        got = many.update_many(row[None, :], DT)
+        assert (got.pitch, got.roll, got.pitch_rate, got.roll_rate) == (
+            want.pitch,
+            want.roll,
+            want.pitch_rate,
+            want.roll_rate,
+        )
+        assert np.array_equal(got.covariance, want.covariance)
+
+
+def _tilting_imu(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Noisy bmi088-like rows of a chassis pitching and rolling smoothly (gravity only), and the true angles."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    pitch, roll = 0.25 * np.sin(2.0 * t), 0.15 * np.sin(1.3 * t + 0.4)
+    pitch_dot, roll_dot = 0.5 * np.cos(2.0 * t), 0.195 * np.cos(1.3 * t + 0.4)
+    rows = np.empty((n, 6))
+    sigma_g, sigma_a = spec("bmi088").gyro_sigma(HZ), spec("bmi088").accel_sigma(HZ)
+    for k in range(n):
+        # Body rates with wz = 0 that produce these Euler rates (euler_rates inverted).
+        ts, r = -pitch[k], roll[k]
+        wy = -pitch_dot[k] / math.cos(r)
+        wx = roll_dot[k] - math.sin(r) * wy * math.tan(ts)
+        rows[k, :3] = np.array([wx, wy, 0.0]) + rng.normal(0.0, sigma_g, 3)
+        rows[k, 3:] = _rotation(pitch[k], roll[k]).T @ np.array([0.0, 0.0, GRAVITY]) + rng.normal(0.0, sigma_a, 3)
+    return rows, np.stack([pitch, roll], axis=1)
+
+
+def test_a_period_filter_tracks_as_well_as_a_per_sample_filter() -> None:
+    # The claim behind one correction per control period: pre-integrating the gyro and averaging the
+    # accelerometer lose nothing of note against a correction on every sample.
+    rows, truth = _tilting_imu(4000, seed=3)
+    per_sample, per_period = AttitudeKalmanFilter(spec("bmi088"), HZ), AttitudeKalmanFilter(spec("bmi088"), HZ)
+    err_s, err_p = [], []
+    for k in range(0, len(rows), 4):
+        for row in rows[k : k + 4]:
+            e_s = per_sample.update(ImuSample(row[:3], row[3:], DT))
+        e_p = per_period.update_many(rows[k : k + 4], DT)
+        if k >= 400:  # after the prior has converged
+            err_s.append(e_s.pitch - truth[k + 3, 0])
+            err_p.append(e_p.pitch - truth[k + 3, 0])
+            assert abs(e_p.pitch - e_s.pitch) < math.radians(0.05)
+    rms_s, rms_p = float(np.sqrt(np.mean(np.square(err_s)))), float(np.sqrt(np.mean(np.square(err_p))))
+    assert rms_p < 1.1 * rms_s + math.radians(0.005)
+    # The covariance agrees too: averaging the readings divides their noise variance by their number.
+    np.testing.assert_allclose(per_period.P[:2, :2], per_sample.P[:2, :2], rtol=0.05)
+
+
+def test_a_period_filter_leaves_a_gyro_spike_out_and_counts_its_interval_as_a_gap() -> None:
+    rows, _ = _tilting_imu(80, seed=4)
+    clean, spiked = AttitudeKalmanFilter(spec("bmi088"), HZ), AttitudeKalmanFilter(spec("bmi088"), HZ)
+    for k in range(0, 76, 4):
+        clean.update_many(rows[k : k + 4], DT)
+        spiked.update_many(rows[k : k + 4], DT)
+    period = rows[76:80].copy()
+    period[1, 1] += math.radians(400.0)  # one reading far above the 250 deg/s limit
+    a, b = clean.update_many(rows[76:80], DT), spiked.update_many(period, DT)
+    assert spiked.gaps == 1 and clean.gaps == 0
+    # Integrated, the spike would tilt the estimate by 400 deg/s x 5 ms = 2 deg; left out, only the chassis'
+    # own motion over its 5 ms (0.5 rad/s at most: 0.14 deg) goes unseen, and the grown covariance re-levels.
+    assert abs(b.pitch - a.pitch) < math.radians(0.15)
+    assert spiked.P[0, 0] > clean.P[0, 0]
 
 
 def test_update_many_falls_back_to_update_row_by_row() -> None:

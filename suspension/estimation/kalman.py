@@ -1,14 +1,23 @@
 r"""Pitch/roll Kalman filter with gyro-bias states, on filterpy's Kalman equations.
 
-State, per IMU sample ``k`` (rad, rad/s):
+State, per correction period ``k`` (rad, rad/s):
 
 .. math::  x = [\theta, \phi, b_x, b_y, b_z]^T
 
 with :math:`\theta` pitch (nose-up), :math:`\phi` roll (left-up) and ``b`` the
 gyro biases in the chassis frame.
 
-**Prediction** (gyro-driven, ``u = w`` the measured body rates, ``dt`` the
-sample interval). Euler-angle kinematics (see
+**Periods.** The filter runs once per correction period, the ``n`` IMU samples
+(``dt_s`` apart) that arrive in one control period (4 at 200 Hz and 50 Hz): the
+controller reads the estimate once a period, and two filterpy calls per period
+instead of two per sample are what keeps the closed loop near the physics'
+speed (``benchmarks/sim_speed.py``). Nothing of the readings is thrown away:
+the gyro is pre-integrated, and the mean of ``n`` accelerometer readings
+carries the information of ``n`` sequential corrections of the same state
+(its white noise has ``1/n`` of the variance).
+
+**Prediction** (gyro-driven, ``u = \bar w`` the mean measured body rate over
+the period, ``dt = n dt_s`` its length). Euler-angle kinematics (see
 :func:`~suspension.estimation.base.euler_rates`) with :math:`\theta_s = -\theta`:
 
 .. math::
@@ -29,13 +38,21 @@ filterpy's ``x- = F x + B u``, ``P- = F P F^T + Q``:
 where ``N_g`` is the gyro noise density (angle random walk) and ``K_g`` the
 bias random-walk density of the IMU preset. The mean is the exact Euler step;
 the covariance drops the (second-order) derivative of ``M`` with the angles.
+``M`` frozen over the period (20 ms) instead of a sample (5 ms) is the only
+approximation of pre-integrating; the mean rate's noise is the angle random
+walk's over ``dt`` either way (``N_g^2 dt``).
 
-**Correction** (accelerometer tilt). With ``a`` the specific force:
+**Correction** (accelerometer tilt). With ``a`` the mean specific force over the
+period:
 
 .. math::
 
-    z = [\operatorname{atan2}(a_x, \sqrt{a_y^2 + a_z^2}),\ \operatorname{atan2}(a_y, a_z)]^T,
+    z = [\operatorname{atan2}(a_x, \sqrt{a_y^2 + a_z^2}),\ \operatorname{atan2}(a_y, a_z)]^T
+        + M(\bar w - b)\,\frac{(n - 1)\,dt_s}{2},
     \quad H = [I_2\ 0]
+
+The second term carries the mean reading's tilt, which is that of the period's
+mean sample time, forward to the period's end, where the predicted state is.
 
 The tilt is only gravity's while the chassis does not accelerate. The
 departure ``| |a| - g |`` is a lower bound on the non-gravitational
@@ -44,11 +61,12 @@ vector by up to ``asin(|a_lin| / g)``. So the filter inflates ``R``:
 
 .. math::
 
-    R = \left(\frac{\sigma_a^2}{g^2} + c^2\tan^2\arcsin\frac{d}{g}\right) I_2, \quad
+    R = \left(\frac{\sigma_a^2}{n g^2} + c^2\tan^2\arcsin\frac{d}{g}\right) I_2, \quad
     \sigma_a = N_a\sqrt{f_s}, \quad
     d_k = \max_{k - n_\tau < j \le k} \max\left(\bigl||a_j| - g\bigr| - n_\sigma\sigma_a,\ 0\right)
 
-(``tan asin(d/g)`` is the worst tilt error an acceleration of size ``d`` can
+with ``d`` taken over single readings ``a_j`` (the motion term is not white
+noise and does not average down). (``tan asin(d/g)`` is the worst tilt error an acceleration of size ``d`` can
 cause; at ``d >= g`` the reading can point anywhere and is skipped.) ``d`` is
 the peak over the last ``tau`` seconds (``n_tau`` samples) because an impact
 rings: ``|a|`` passes through ``g`` many times while the chassis still
@@ -94,13 +112,13 @@ not observable from these states (about 0.06 deg per mg); it sets the floor
 of the steady-state error.
 
 Cost: one call each of filterpy's functional ``predict`` and ``update`` per
-sample, on preallocated ``F``, ``B``, ``Q``, ``H``, ``R``. The functional forms do
+period, on preallocated ``F``, ``B``, ``Q``, ``H``, ``R``. The functional forms do
 the same arithmetic as ``KalmanFilter.predict``/``update`` (the same products in
 the same order, so the same numbers bit for bit) without the class's per-call
 bookkeeping (copies of prior and posterior, a deep copy of ``z``). A control
-period's samples go through :meth:`AttitudeKalmanFilter.update_many`, which
-builds one :class:`~suspension.estimation.base.Estimate` for the last sample
-only (see ``benchmarks/estimation.py`` and ``benchmarks/sim_speed.py``).
+period's samples go through :meth:`AttitudeKalmanFilter.update_many`: one
+``predict``, one ``update`` and one :class:`~suspension.estimation.base.Estimate`
+(see ``benchmarks/estimation.py`` and ``benchmarks/sim_speed.py``).
 """
 
 from __future__ import annotations
@@ -236,9 +254,6 @@ class AttitudeKalmanFilter:
         self._B = np.zeros((5, 3))
         self._Q = np.zeros((5, 5))
         self._R = np.eye(2) * self.r_sensor
-        self._M = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
-        self._MT = self._M.T
-        self._MMT = np.zeros((2, 2))  # M M^T, refilled in place every sample
         self._B_flat = self._B.reshape(-1)  # views (the arrays are C-contiguous): element writes by flat index
         self._F_flat = self._F.reshape(-1)
         self._Q_flat = self._Q.reshape(-1)
@@ -301,9 +316,6 @@ class AttitudeKalmanFilter:
         sr, cr = math.sin(roll), math.cos(roll)
         tn = math.tan(-pitch)
         m01, m02, m11, m12 = -cr, sr, sr * tn, cr * tn  # m[0, 0] = 0 and m[1, 0] = 1 always
-        m = self._M
-        m[0, 1], m[0, 2] = m01, m02
-        m[1, 1], m[1, 2] = m11, m12
         if dt != self._model_dt:
             # The entries that depend on dt alone (M's constant column, the bias block of Q): refilled
             # only when the sample interval changes.
@@ -317,15 +329,13 @@ class AttitudeKalmanFilter:
         b, f, q = self._B_flat, self._F_flat, self._Q_flat
         b[1], b[2], b[4], b[5] = m01 * dt, m02 * dt, m11 * dt, m12 * dt
         f[3], f[4], f[8], f[9] = m01 * -dt, m02 * -dt, m11 * -dt, m12 * -dt
-        # M M^T stays numpy's product (BLAS may fuse its multiply-adds; a Python sum would round otherwise).
-        mmt = np.matmul(m, self._MT, out=self._MMT)
+        # M M^T in Python floats (m00 = 0, m10 = 1): no BLAS call, so no rounding that depends on its kernel.
         c = dt * self._gyro_var
-        q[0], q[1], q[5], q[6] = mmt.item(0) * c, mmt.item(1) * c, mmt.item(2) * c, mmt.item(3) * c
+        q01 = (m01 * m11 + m02 * m12) * c
+        q[0], q[1], q[5], q[6] = (m01 * m01 + m02 * m02) * c, q01, q01, (1.0 + m11 * m11 + m12 * m12) * c
 
-    def _set_measurement(self, ax: float, ay: float, az: float) -> bool:
-        """Fill z and R in place from one accelerometer reading; False if it holds no tilt information."""
-        z = self._z
-        z0, z1 = tilt_from_accel(ax, ay, az)
+    def _departure_sample(self, ax: float, ay: float, az: float) -> None:
+        """Push one reading's departure ``max(| |a| - g | - n_sigma sigma_a, 0)`` into the hold window."""
         dep = max(abs(math.sqrt(ax * ax + ay * ay + az * az) - GRAVITY) - self.deadband, 0.0)
         hist = self._history
         slot = self._slot
@@ -337,13 +347,27 @@ class AttitudeKalmanFilter:
             self._departure = dep
         elif evicted == self._departure:
             self._departure = max(hist)
+
+    def _set_measurement(self, ax: float, ay: float, az: float, n: int, lead: tuple[float, float] = (0.0, 0.0)) -> bool:
+        """Fill z and R in place from the mean of ``n`` accelerometer readings; False if it holds no tilt.
+
+        The readings' white noise averages down (variance ``sigma_a^2 / n``); the
+        motion term does not (a non-gravitational acceleration is not white), so it
+        comes from the hold window's peak departure of single readings. ``lead``,
+        rad, is added to the tilt (pitch, roll): the motion from the readings' mean
+        time to the period's end.
+        """
+        z = self._z
+        z0, z1 = tilt_from_accel(ax, ay, az)
+        z0 += lead[0]
+        z1 += lead[1]
         ratio = self._departure / GRAVITY
         if ratio >= 1.0:
             # A non-gravitational acceleration as large as g can point the reading anywhere.
             return False
         # tan of the worst tilt error that an acceleration of this size can cause.
         motion = self.settings.departure_gain * ratio / math.sqrt(1.0 - ratio * ratio)
-        r = self.r_sensor + motion * motion
+        r = self.r_sensor / n + motion * motion
         p = self.P
         x0, x1 = self.x.item(0), self.x.item(1)
         # Innovations wrapped to (-pi, pi] (roll reads +-180 deg upside down); filterpy forms z - Hx itself.
@@ -364,21 +388,61 @@ class AttitudeKalmanFilter:
             rr[0, 1] = rr[1, 0] = 0.0
         return True
 
-    def _advance(self, gx: float, gy: float, gz: float, ax: float, ay: float, az: float, dt: float) -> None:
-        """One sample: predict with the gyro over ``dt`` (not on the first), correct with the accelerometer."""
-        if self._started and max(abs(gx), abs(gy), abs(gz)) > self._max_rate:
-            # No chassis turns this fast: a fault (a spike, a saturated axis). Integrating it would tilt the
-            # estimate by rate x dt; the sample's interval counts as a gap instead.
-            self.gap(dt)
-        elif self._started:
-            self._set_model(dt)
-            u = self._u
-            u[0, 0], u[1, 0], u[2, 0] = gx, gy, gz
-            self.x, self.P = predict(self.x, self.P, self._F, self._Q, u, self._B)
-            self.P_prior = self.P
+    def _advance(self, rows: list[list[float]], dt: float) -> None:
+        """One correction period: rows ``[gyro xyz, accel xyz]``, ``dt`` apart.
+
+        The gyro readings are pre-integrated into one prediction over the period
+        (their mean rate for ``n dt``; none on the first period after a reset), a
+        reading above ``max_rate_deg_s`` is left out and its interval counts as a
+        gap, and the accelerometer corrects once, with the mean of the readings.
+        """
+        limit = self._max_rate
+        sx = sy = sz = 0.0
+        mx = my = mz = 0.0
+        valid = 0
+        for gx, gy, gz, ax, ay, az in rows:
+            if -limit <= gx <= limit and -limit <= gy <= limit and -limit <= gz <= limit:
+                sx += gx
+                sy += gy
+                sz += gz
+                valid += 1
+            # else: no chassis turns this fast: a fault (a spike, a saturated axis). Integrating it would
+            # tilt the estimate by rate x dt; the reading's interval counts as a gap instead.
+            mx += ax
+            my += ay
+            mz += az
+            self._departure_sample(ax, ay, az)
+        n = len(rows)
+        lead = (0.0, 0.0)
+        if self._started:
+            if valid:
+                self._set_model(valid * dt)
+                u = self._u
+                wx, wy, wz = sx / valid, sy / valid, sz / valid
+                u[0, 0], u[1, 0], u[2, 0] = wx, wy, wz
+                self._predict()
+                if n > 1:
+                    # The mean reading's tilt is that of the period's mean sample time, (n - 1) dt / 2
+                    # before its end, where the state now is: carried forward by the gyro's Euler rates
+                    # (without it, a 0.5 rad/s pitch motion read 0.2 deg late).
+                    x = self.x
+                    rates = euler_rates((wx - x.item(2), wy - x.item(3), wz - x.item(4)), x.item(0), x.item(1))
+                    lag = 0.5 * (n - 1) * dt
+                    lead = (rates[0] * lag, rates[1] * lag)
+            if valid < n:
+                self.gap((n - valid) * dt)
         self._started = True
-        if self._set_measurement(ax, ay, az):
-            self.x, self.P = update(self.x, self.P, self._z, self._R, self.H)
+        if self._set_measurement(mx / n, my / n, mz / n, n, lead):
+            self._correct()
+
+    def _predict(self) -> None:
+        """Predict with filterpy on the model :meth:`_set_model` filled and the input in ``_u``."""
+        self.x, self.P = predict(self.x, self.P, self._F, self._Q, self._u, self._B)
+        self.P_prior = self.P
+
+    def _correct(self) -> None:
+        """Correct with filterpy on the measurement :meth:`_set_measurement` filled."""
+        self.x, self.P = update(self.x, self.P, self._z, self._R, self.H)
 
     def _estimate(self, gx: float, gy: float, gz: float) -> Estimate:
         """The estimate after the latest sample, whose gyro read ``(gx, gy, gz)``."""
@@ -389,24 +453,25 @@ class AttitudeKalmanFilter:
         return Estimate(pitch, roll, pitch_rate, roll_rate, self.P[:2, :2])
 
     def update(self, sample: ImuSample) -> Estimate:
-        """Predict with the gyro over ``sample.dt``, correct with the accelerometer tilt."""
+        """One sample as a correction period of its own: predict over ``sample.dt``, correct with its tilt."""
         gx, gy, gz = (float(v) for v in sample.gyro)
         ax, ay, az = (float(v) for v in sample.accel)
-        self._advance(gx, gy, gz, ax, ay, az, sample.dt)
+        self._advance([[gx, gy, gz, ax, ay, az]], sample.dt)
         return self._estimate(gx, gy, gz)
 
     def update_many(self, samples: Array, dt: float) -> Estimate:
-        """Take rows ``[gyro xyz, accel xyz]`` in order, ``dt`` apart; the estimate after the last.
+        """Take rows ``[gyro xyz, accel xyz]``, ``dt`` apart, as one correction period; the estimate after the last.
 
-        The same numbers as calling :meth:`update` on each row, without building
-        the intermediate estimates.
+        The closed loop passes one control period's samples: one filterpy
+        ``predict`` on the pre-integrated gyro and one ``update`` on the mean
+        accelerometer reading (see the module docstring). The rates reported
+        are the last sample's gyro less the bias estimate.
 
         Raises:
             ValueError: If ``samples`` is not a non-empty (n, 6) array.
         """
         rows = imu_rows(samples)
-        for gx, gy, gz, ax, ay, az in rows:
-            self._advance(gx, gy, gz, ax, ay, az, dt)
+        self._advance(rows, dt)
         return self._estimate(*rows[-1][:3])
 
     @property

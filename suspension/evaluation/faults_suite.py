@@ -172,6 +172,7 @@ def run_faults_suite(
     """
     cells_plan = [(p, f, s, c) for p, f, s in plan(base, protocols, faults) for c in controllers]
     opts = () if monitor else (("monitor", False),)
+
     def world(p: str, s: Scenario, seed: int) -> Scenario:
         w = PROTOCOLS[p].world
         return s if w is None else w(s, seed)

@@ -99,6 +99,7 @@ def csv_header(column: str) -> str:
     """The CSV header of a trace column, with its unit: ``pitch_true`` -> ``pitch_true_deg``."""
     return f"{column}_{TRACE_UNITS[column][0]}"
 
+
 METRICS = {
     "success": "crossed without flipping or overturning a bogie within the time limit",
     "crossed": "all six wheels past the terrain's finish line (for a step: on top, past the face)",

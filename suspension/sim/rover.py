@@ -187,6 +187,8 @@ class RoverSim:
             self._closure_sites = []
             self._rocker_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("rocker_left", "rocker_right")])
         self._bogie_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in bogies])
+        self._closure_a = np.array([a for a, _ in self._closure_sites], dtype=int)
+        self._closure_b = np.array([b for _, b in self._closure_sites], dtype=int)
         # The terrain is frozen: its faces and finish line are read every control step, so look them up once.
         self._faces = self.terrain.faces(front_axle_x())
         self._finish_x = self.terrain.finish_x(front_axle_x())
@@ -510,10 +512,13 @@ class RoverSim:
         that writes ``data`` directly must not rely on it until then.
         """
         if self._closure is None:
-            x = self.data.site_xpos
-            gaps = [x[a] - x[b] for a, b in self._closure_sites]
-            # sqrt(gap . gap) is what np.linalg.norm computes for a vector, without its dispatch.
-            self._closure = max((math.sqrt(g.dot(g)) for g in gaps), default=0.0)
+            if self._closure_sites:
+                x = self.data.site_xpos
+                gaps = x[self._closure_a] - x[self._closure_b]  # one row per closure
+                # The largest squared gap, then one sqrt (monotonic): fewer numpy calls than a norm per closure.
+                self._closure = math.sqrt(max((gaps * gaps).sum(axis=1).tolist()))
+            else:
+                self._closure = 0.0
         return self._closure
 
     def faces(self) -> tuple[Face, ...]:

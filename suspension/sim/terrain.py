@@ -409,5 +409,3 @@ class RoughTerrain(_FlatStart):
             hfieldname="rough",
             pos=[front_axle_x + self.approach + self.length / 2, 0.0, 0.0],
         )
-
-

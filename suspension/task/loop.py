@@ -138,15 +138,16 @@ class ClosedLoop:
         """Rotate clean IMU samples, shape (n, 6), into the IMU's mount, corrupt them and feed them to the estimator.
 
         :meth:`step` calls it with the control period the sim just produced;
-        replaying recorded samples through it (any number of periods at once:
-        the noise is drawn row by row) reproduces the estimate of a run without
-        stepping the physics.
+        replaying recorded samples through it (any number of whole periods at
+        once: the noise is drawn row by row and the estimator fed period by
+        period) reproduces the estimate of a run without stepping the physics.
         """
         noisy = self.noise.corrupt(self.mount.rotate(clean))
-        self.last_imu = noisy[-self._per_control :]
-        if len(noisy):
-            # One call for the whole batch: the filter builds an estimate for the last sample only.
-            self.estimate = update_many(self.estimator, noisy, self._dt_imu)
+        per = self._per_control
+        self.last_imu = noisy[-per:]
+        # One estimator call per control period (the filter's correction period), as a stepped run makes.
+        for start in range(0, len(noisy), per):
+            self.estimate = update_many(self.estimator, noisy[start : start + per], self._dt_imu)
 
     def truth(self) -> Estimate:
         """The true attitude and rates (for scoring and the truth estimator only)."""

@@ -139,9 +139,7 @@ class Scenario:
         if self.rover != "fivebar" and any(f.kind in LINK_KINDS for f in self.faults):
             raise SettingsError(f"the {self.rover} rover has no control links: link faults need the fivebar rover")
         if any(f.trigger == "distance" for f in self.faults) and not self.build_terrain().faces(front_axle_x()):
-            raise SettingsError(
-                f"the {self.terrain} terrain has no face: give fault triggers as a time (t=SECONDS)"
-            )
+            raise SettingsError(f"the {self.terrain} terrain has no face: give fault triggers as a time (t=SECONDS)")
 
     def plant(self) -> PhysicsSettings:
         """The effective plant settings."""
