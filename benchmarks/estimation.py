@@ -7,9 +7,12 @@ same noisy readings to: our Kalman filter, the accelerometer-only tilt, and
 the ``ahrs`` package's Madgwick filter (default IMU gain). Errors are taken
 at the control rate (what a controller sees) over the harness's traversal
 window (front wheels at the face -> all six on top) and over the whole episode.
-Prints medians over seeds; exits 1 when a bmi088 target is missed.
+The Kalman filter gets each control period's four samples in one call, as in
+the closed loop (``--per-sample``: one call per sample, a correction on every
+sample, for comparison). Cost is per IMU sample (a call's time over its
+samples). Prints medians over seeds; exits 1 when a bmi088 target is missed.
 
-    python benchmarks/estimation.py [--seeds 5] [--out table.json]
+    python benchmarks/estimation.py [--seeds 5] [--out table.json] [--per-sample]
 """
 
 from __future__ import annotations
@@ -105,27 +108,31 @@ def record(name: str, controller, scenario: Scenario) -> Recording:  # type: ign
     return Recording(name, imu[: 1 + n * per], truth, win, per, 1.0 / scenario.physics.imu_hz)
 
 
-def run_estimator(est: Estimator, noisy: Array, dt: float, per: int) -> tuple[Array, Array]:
+def run_estimator(
+    est: Estimator, noisy: Array, dt: float, per: int, per_call: int | None = None
+) -> tuple[Array, Array]:
     """Estimates at each control-step end, and the cost per IMU sample in ns of each call.
 
     Fed as the closed loop feeds it: the reset reading alone, then one call per
     control period of ``per`` samples (:func:`~suspension.estimation.base.update_many`:
-    the Kalman filter's correction period; Madgwick row by row).
+    the Kalman filter's correction period; Madgwick row by row). ``per_call``
+    samples per call instead (1: the Kalman filter corrects on every sample).
     """
+    step = per if per_call is None else per_call
     est.reset(seed=0)
     n = (len(noisy) - 1) // per
     out = np.empty((n, 2))
-    times = np.empty(n + 1)
+    times: list[float] = []
     t0 = time.perf_counter_ns()
     update_many(est, noisy[:1], dt)
-    times[0] = time.perf_counter_ns() - t0
+    times.append(time.perf_counter_ns() - t0)
     for i in range(n):
-        chunk = noisy[1 + i * per : 1 + (i + 1) * per]
-        t0 = time.perf_counter_ns()
-        e = update_many(est, chunk, dt)
-        times[i + 1] = (time.perf_counter_ns() - t0) / per
+        for k in range(1 + i * per, 1 + (i + 1) * per, step):
+            t0 = time.perf_counter_ns()
+            e = update_many(est, noisy[k : k + step], dt)
+            times.append((time.perf_counter_ns() - t0) / step)
         out[i] = (e.pitch, e.roll)
-    return out, times
+    return out, np.array(times)
 
 
 class MadgwickEstimator:
@@ -170,6 +177,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", type=int, default=5, help="noise seeds per preset (default 5)")
     p.add_argument("--out", default=None, help="write the table as JSON here")
+    p.add_argument(
+        "--per-sample",
+        action="store_true",
+        help="feed the Kalman filter one sample per call (a correction on every sample) instead of a control period",
+    )
     args = p.parse_args(argv)
     if not 1 <= args.seeds <= 100:
         print(f"--seeds={args.seeds} is out of range: allowed 1 to 100", file=sys.stderr)
@@ -194,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
                 noise.reset(seed=seed)
                 noisy = noise.corrupt(rec.imu)
                 for name, factory in estimators.items():
-                    est, times = run_estimator(factory(preset), noisy, rec.dt, rec.per_step)
+                    one = 1 if args.per_sample and name == "kalman" else None
+                    est, times = run_estimator(factory(preset), noisy, rec.dt, rec.per_step, one)
                     per_est[name].append(errors(est, rec))
                     cost[name].append(float(np.median(times)) / 1e3)
             for name, runs in per_est.items():

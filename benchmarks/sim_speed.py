@@ -27,9 +27,10 @@ Two tables, single thread, 32 cm step, 0.7 m/s.
      bound that any speed-up of the filter can approach.
    * ``filterpy calls alone``: filterpy's ``predict`` and ``update`` calls of one
      closed-loop run, replayed back to back on copies of their recorded
-     arguments: the filter library's own share, which no change around it
-     removes while the filter runs on every IMU sample. The note under the
-     table turns it into the bound it puts on the closed loop.
+     arguments: the filter library's own share (one ``predict`` per control
+     period and one ``update`` unless the accelerometer is skipped), which no
+     change around it removes. The note under the table turns it into the
+     bound it puts on the closed loop.
    * ``harness episode``: ``harness.run_episode`` with the passive controller
      (the trace and every per-step read of the harness).
    * ``env``: ``StepTraversalEnv`` (default settings) with uniform random
@@ -276,7 +277,7 @@ def main() -> int:
     print(
         f"\nfilterpy's predict and update alone ({per_step:.1f} calls per control step, replayed back to back on the "
         f"arguments of a closed-loop run, so cache-warm: a lower bound on their cost inside the loop) take "
-        f"{1 / fp:.0%} of the raw physics time. With the filter run on every IMU sample, the closed loop cannot "
+        f"{1 / fp:.0%} of the raw physics time. With the filter run once per control period, the closed loop cannot "
         f"exceed 1 / (1 + {1 / fp:.2f}) = {fp / (1 + fp):.0%} of raw even if everything else cost nothing; with the "
         f"rest of the loop as it costs without the filter (closed loop, no KF), 1 / (1 + {1 / fp:.2f} + "
         f"{1 / nokf - 1:.2f}) = {1 / (1 + 1 / fp + 1 / nokf - 1):.0%}."

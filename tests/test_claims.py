@@ -66,7 +66,7 @@ def test_mpc_below_pid_below_passive_on_the_papers_step() -> None:
     assert all(m["success"] for m in peaks.values())
     p = {n: m["peak_pitch_deg"] for n, m in peaks.items()}
     assert p["mpc"] <= p["pid"] < p["passive"], p
-    assert p["pid"] == pytest.approx(14.88, abs=0.05), p  # the PID's field-tuned figure on seed 0 (README, baseline)
+    assert p["pid"] == pytest.approx(14.77, abs=0.05), p  # the PID's field-tuned figure on seed 0 (README, baseline)
     assert p["mpc"] >= floor_deg(0.32) - 0.05, p  # the floor bounds every controller that keeps its wheels down
 
 

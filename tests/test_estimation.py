@@ -472,3 +472,24 @@ def test_update_many_falls_back_to_update_row_by_row() -> None:
     est = update_many(rec, rows, DT)
     assert rec.seen == [(3.0, DT), (9.0, DT), (15.0, DT)]
     assert est.pitch == 12.0  # the last row's
+
+
+def test_a_control_period_costs_one_filterpy_predict_and_at_most_one_update(monkeypatch: pytest.MonkeyPatch) -> None:
+    # What keeps the closed loop near the physics' speed (benchmarks/sim_speed.py): two filterpy calls per
+    # control period, not two per IMU sample.
+    from suspension.estimation import kalman
+
+    calls = {"predict": 0, "update": 0}
+    for name in calls:
+        fn = getattr(kalman, name)
+
+        def counted(*args: object, _fn: object = fn, _name: str = name) -> object:
+            calls[_name] += 1
+            return _fn(*args)  # type: ignore[operator]
+
+        monkeypatch.setattr(kalman, name, counted)
+    rows, _ = _tilting_imu(400, seed=5)
+    kf = AttitudeKalmanFilter(spec("bmi088"), HZ)
+    for k in range(0, 400, 4):
+        kf.update_many(rows[k : k + 4], DT)
+    assert calls == {"predict": 99, "update": 100}  # no prediction before the first period's correction

@@ -166,7 +166,7 @@ class KalmanSettings:
     """Smallest prior gyro-bias 1-sigma, rad/s."""
     max_rate_deg_s: float = 250.0
     """A gyro reading above this on any axis is a fault, not motion, deg/s (the fastest fault-free chassis
-    rate on a training seed's worlds, a 32 cm step and the drop, is 150 deg/s:
+    rate on a training seed's worlds, a 32 cm step and the drop, is 146 deg/s:
     ``benchmarks/fault_estimate.py --rates``): the reading is not integrated and the sample counts as a gap
     (:meth:`AttitudeKalmanFilter.gap`)."""
     gap_rate_sigma_deg_s: float = 20.0

@@ -4,6 +4,9 @@
 # training cost 20.631, peak pitch 14.61, 14.68, 14.62, 14.61, 14.62, 14.71, 14.64, 14.66, 13.22, 13.11, 13.33, 13.24, 13.10, 13.24, 13.16, 13.33, 12.01, 11.83, 12.12, 12.01, 11.78, 11.98, 11.86, 12.10 deg, failures 0
 # rescored after the anti-windup fix for negative gain knots (the search ran before it): training cost 20.635,
 #   failures 0 (pid_paper.yaml, the first trial: 20.957)
+# rescored after the Kalman filter moved to one correction per control period (the search ran before it; not searched
+#   again): training cost 20.706, failures 0, by python -m suspension.training.tuning pid --protocol field --budget 1
+#   --seed 0 --start suspension/controllers/configs/pid.yaml --out /tmp/pid_rescore.yaml --study /tmp/pid_rescore.db
 kp: 0.2539968665728881
 ki: 0.05134586628678284
 kd: 0.05784680825426077
