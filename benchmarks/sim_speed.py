@@ -25,6 +25,10 @@ Two tables, single thread, 32 cm step, 0.7 m/s.
    * ``closed loop, no KF``: the same with the ``accel_tilt`` estimator (one
      tilt per control period): what the loop costs without the filter, the
      bound that any speed-up of the filter can approach.
+   * ``closed loop, filterpy no-ops``: the closed loop with filterpy's ``predict``
+     and ``update`` returning their inputs (the estimate stays at its prior):
+     everything but filterpy's own arithmetic. Its difference to ``closed loop``
+     is filterpy's cost in situ, after the physics has evicted it from the caches.
    * ``filterpy calls alone``: filterpy's ``predict`` and ``update`` calls of one
      closed-loop run, replayed back to back on copies of their recorded
      arguments: the filter library's own share (one ``predict`` per control
@@ -145,6 +149,23 @@ class Layers:
             fn(*args)
         return time.process_time() - t0, RATIO_STEPS
 
+    def closed_loop_without_filterpy(self) -> tuple[float, int]:
+        """The closed loop with filterpy's ``predict`` and ``update`` returning their inputs: the loop and the
+        filter's own code around filterpy, so that the difference to the closed loop is filterpy's cost in
+        situ (cache-cold after the physics, unlike the replay)."""
+        originals = {name: getattr(kalman, name) for name in ("predict", "update")}
+
+        def identity(x: object, p: object, *args: object) -> tuple[object, object]:
+            return x, p
+
+        try:
+            for name in originals:
+                setattr(kalman, name, identity)
+            return self.closed_loop()
+        finally:
+            for name, fn in originals.items():
+                setattr(kalman, name, fn)
+
     def raw(self, steps: int = RATIO_STEPS) -> tuple[float, int]:
         m, d, sim = self.sim.model, self.sim.data, self.sim
         sim.reset()
@@ -208,6 +229,7 @@ def ratios(rounds: int) -> tuple[dict[str, list[float]], float]:
         "sim": layers.sim_step,
         "closed loop": layers.closed_loop,
         "closed loop, no KF": lambda: layers.closed_loop(layers.tilt_loop),
+        "closed loop, filterpy no-ops": layers.closed_loop_without_filterpy,
         "filterpy calls alone": layers.filterpy_alone,
         "harness episode": layers.episode,
         "env": layers.env_steps,
@@ -274,13 +296,17 @@ def main() -> int:
         print(f"| {name} | {med:.0%} | {min(values):.0%} | {max(values):.0%} | {verdict} |")
     fp = statistics.median(res["filterpy calls alone"])
     nokf = statistics.median(res["closed loop, no KF"])
+    loop = statistics.median(res["closed loop"])
+    noop = statistics.median(res["closed loop, filterpy no-ops"])
+    in_situ = 1 / loop - 1 / noop
     print(
-        f"\nfilterpy's predict and update alone ({per_step:.1f} calls per control step, replayed back to back on the "
-        f"arguments of a closed-loop run, so cache-warm: a lower bound on their cost inside the loop) take "
-        f"{1 / fp:.0%} of the raw physics time. With the filter run once per control period, the closed loop cannot "
-        f"exceed 1 / (1 + {1 / fp:.2f}) = {fp / (1 + fp):.0%} of raw even if everything else cost nothing; with the "
-        f"rest of the loop as it costs without the filter (closed loop, no KF), 1 / (1 + {1 / fp:.2f} + "
-        f"{1 / nokf - 1:.2f}) = {1 / (1 + 1 / fp + 1 / nokf - 1):.0%}."
+        f"\nfilterpy's predict and update ({per_step:.1f} calls per control step) cost {1 / fp:.0%} of the raw "
+        f"physics time replayed back to back (cache-warm) and {in_situ:.0%} inside the loop (closed loop against "
+        f"the same loop with filterpy's calls as no-ops, {noop:.0%}). With that in-situ cost the closed loop cannot "
+        f"exceed 1 / (1 + {in_situ:.2f}) = {1 / (1 + in_situ):.0%} of raw even if everything else cost nothing; "
+        f"{TARGETS['closed loop']:.0%} needs the rest of the loop (now {1 / noop - 1:.2f} x raw) at "
+        f"{1 / TARGETS['closed loop'] - 1 - in_situ:.2f} x raw or less. The loop without the filter "
+        f"(closed loop, no KF) costs {1 / nokf - 1:.2f} x raw on top of the physics."
     )
     return 0 if ok else 1
 
