@@ -152,6 +152,13 @@ class RoverSim:
         self.data = mujoco.MjData(self.model)
         # A view into MjData's warning counters (the data object lives as long as the sim), read every step.
         self._warning_number = self.data.warning.number
+        # Views of the arrays read every control step: each attribute access on MjData builds a new numpy
+        # view (about 0.3 us, more with cold caches after the physics), and the buffers never move.
+        self._sensordata = self.data.sensordata
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._xpos = self.data.xpos
+        self._site_xpos = self.data.site_xpos
         m = self.model
         self._key = m.key("home").id
         self._chassis = m.body("chassis").id
@@ -373,14 +380,14 @@ class RoverSim:
         self._closure = None
         self._euler = None
         imu = np.empty((self._imu_per_control, 6))
-        model, every, both = self.model, self._imu_every, self._imu_both
+        model, every, both, sensors = self.model, self._imu_every, self._imu_both, self._sensordata
         for k in range(self._imu_per_control):
             mujoco.mj_step(model, d, nstep=every)
             if both is not None:
-                imu[k] = d.sensordata[both]
+                imu[k] = sensors[both]
             else:
-                imu[k, :3] = d.sensordata[self._imu_gyro]
-                imu[k, 3:] = d.sensordata[self._imu_accel]
+                imu[k, :3] = sensors[self._imu_gyro]
+                imu[k, 3:] = sensors[self._imu_accel]
         self._check_health()
         return StepResult(imu=imu, applied=applied)
 
@@ -394,7 +401,7 @@ class RoverSim:
         d = self.data
         # A sum is finite iff every term is (short of overflow past 1e308, itself a divergence); summing
         # the Python floats of these short vectors costs less than a numpy reduction, every step.
-        if not (math.isfinite(sum(d.qpos.tolist())) and math.isfinite(sum(d.qvel.tolist()))):
+        if not (math.isfinite(sum(self._qpos.tolist())) and math.isfinite(sum(self._qvel.tolist()))):
             raise SimulationError(f"non-finite state at t={d.time:.3f} s")
         count = self._warning_count()
         if count > self._warnings:
@@ -430,11 +437,11 @@ class RoverSim:
 
     def chassis_rates(self) -> Array:
         """True chassis angular velocity in the chassis frame, rad/s."""
-        return self.data.sensordata[self._imu_gyro].copy()
+        return self._sensordata[self._imu_gyro].copy()
 
     def chassis_position(self) -> Array:
         """Chassis centre in the world, m."""
-        return self.data.xpos[self._chassis].copy()
+        return self._xpos[self._chassis].copy()
 
     def chassis_velocity(self) -> Array:
         """Chassis centre's linear velocity in the world, m/s."""
@@ -444,7 +451,7 @@ class RoverSim:
 
     def forward_speed(self) -> float:
         """Chassis speed along world x, m/s."""
-        return float(self.data.qvel[0])
+        return float(self._qvel[0])
 
     def vertical_acceleration(self) -> float:
         """Chassis vertical acceleration in the world, m/s^2 (gravity excluded)."""
@@ -454,13 +461,13 @@ class RoverSim:
         """Control-link angles, rad (paper order; zeros for a rover without control links)."""
         if not self.fivebar:
             return np.zeros(4)
-        return self.data.qpos[self._link_qpos]  # an index array makes a copy already
+        return self._qpos[self._link_qpos]  # an index array makes a copy already
 
     def link_rates(self) -> Array:
         """Control-link angular rates, rad/s (paper order)."""
         if not self.fivebar:
             return np.zeros(4)
-        return self.data.qvel[self._link_dof]
+        return self._qvel[self._link_dof]
 
     def link_torques(self) -> Array:
         """Torque on each control link from its servo or its spring and damper, N m."""
@@ -490,7 +497,7 @@ class RoverSim:
 
     def wheel_positions(self) -> Array:
         """Wheel centres in the world, shape (6, 3), order of ``WHEELS``."""
-        return self.data.xpos[self._wheel_body]
+        return self._xpos[self._wheel_body]
 
     def wheel_contacts(self) -> NDArray[np.bool_]:
         """Whether each wheel touches the terrain, order of ``WHEELS``."""
@@ -513,7 +520,7 @@ class RoverSim:
         """
         if self._closure is None:
             if self._closure_sites:
-                x = self.data.site_xpos
+                x = self._site_xpos
                 gaps = x[self._closure_a] - x[self._closure_b]  # one row per closure
                 # The largest squared gap, then one sqrt (monotonic): fewer numpy calls than a norm per closure.
                 self._closure = math.sqrt(max((gaps * gaps).sum(axis=1).tolist()))
@@ -531,7 +538,7 @@ class RoverSim:
 
     def next_face(self) -> Face | None:
         """The first face that the rearmost wheel has not yet cleared by a wheel radius."""
-        x = min(self.data.xpos[self._wheel_body, 0].tolist())
+        x = min(self._xpos[self._wheel_body, 0].tolist())
         for face in self._faces:
             if face.x + WHEEL_RADIUS > x:
                 return face
