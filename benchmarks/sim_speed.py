@@ -59,7 +59,7 @@ import math
 import statistics
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import mujoco
 import numpy as np
@@ -100,6 +100,19 @@ def run(actuation: str) -> tuple[float, float, float]:
     return STEPS / wall, STEPS / cpu, worst * 1e3
 
 
+@contextlib.contextmanager
+def _filterpy_replaced(wrap: Callable[[Callable[..., object]], Callable[..., object]]) -> Iterator[None]:
+    """Within the block, the Kalman filter calls ``wrap(fn)`` in place of filterpy's ``predict`` and ``update``."""
+    originals = {name: getattr(kalman, name) for name in ("predict", "update")}
+    try:
+        for name, fn in originals.items():
+            setattr(kalman, name, wrap(fn))
+        yield
+    finally:
+        for name, fn in originals.items():
+            setattr(kalman, name, fn)
+
+
 class Layers:
     """Each measured layer, built once; every method returns (seconds, control steps) for one run."""
 
@@ -123,7 +136,6 @@ class Layers:
     def _record_filterpy_calls(self) -> list[tuple[Callable[..., object], tuple[object, ...]]]:
         """filterpy's predict and update calls of one closed-loop run, with copies of their arguments."""
         calls: list[tuple[Callable[..., object], tuple[object, ...]]] = []
-        originals = {name: getattr(kalman, name) for name in ("predict", "update")}
 
         def recorder(fn: Callable[..., object]) -> Callable[..., object]:
             def wrapped(*args: object) -> object:
@@ -132,13 +144,8 @@ class Layers:
 
             return wrapped
 
-        try:
-            for name, fn in originals.items():
-                setattr(kalman, name, recorder(fn))
+        with _filterpy_replaced(recorder):
             self.closed_loop()
-        finally:
-            for name, fn in originals.items():
-                setattr(kalman, name, fn)
         return calls
 
     def filterpy_alone(self) -> tuple[float, int]:
@@ -153,18 +160,12 @@ class Layers:
         """The closed loop with filterpy's ``predict`` and ``update`` returning their inputs: the loop and the
         filter's own code around filterpy, so that the difference to the closed loop is filterpy's cost in
         situ (cache-cold after the physics, unlike the replay)."""
-        originals = {name: getattr(kalman, name) for name in ("predict", "update")}
 
         def identity(x: object, p: object, *args: object) -> tuple[object, object]:
             return x, p
 
-        try:
-            for name in originals:
-                setattr(kalman, name, identity)
+        with _filterpy_replaced(lambda fn: identity):
             return self.closed_loop()
-        finally:
-            for name, fn in originals.items():
-                setattr(kalman, name, fn)
 
     def raw(self, steps: int = RATIO_STEPS) -> tuple[float, int]:
         m, d, sim = self.sim.model, self.sim.data, self.sim

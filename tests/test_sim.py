@@ -201,7 +201,8 @@ def test_scene_is_parsed_once_and_each_build_edits_its_own_copy():
 def test_closure_violation_is_that_of_the_current_state():
     def fresh(sim):
         x = sim.data.site_xpos
-        return max(float(np.linalg.norm(x[a] - x[b])) for a, b in sim._closure_sites)
+        pairs = zip(sim._closure_a.tolist(), sim._closure_b.tolist(), strict=True)
+        return max(float(np.linalg.norm(x[a] - x[b])) for a, b in pairs)
 
     sim = RoverSim(StepTerrain(height=0.32, approach=0.5), actuation="passive")
     at_rest = sim.closure_violation()

@@ -348,7 +348,7 @@ class AttitudeKalmanFilter:
         elif evicted == self._departure:
             self._departure = max(hist)
 
-    def _set_measurement(self, ax: float, ay: float, az: float, n: int, lead: tuple[float, float] = (0.0, 0.0)) -> bool:
+    def _set_measurement(self, ax: float, ay: float, az: float, n: int, lead: tuple[float, float]) -> bool:
         """Fill z and R in place from the mean of ``n`` accelerometer readings; False if it holds no tilt.
 
         The readings' white noise averages down (variance ``sigma_a^2 / n``); the

@@ -180,10 +180,9 @@ class RoverSim:
             self._link_dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in LINK_JOINTS])
             self._servo = np.array([m.actuator(a).id for a in SERVOS])
             bogies: tuple[str, ...] = ("bogie_front_left", "bogie_rear_left", "bogie_front_right", "bogie_rear_right")
-            self._closure_sites = [
-                (m.site("closure_front_left").id, m.site("closure_rear_left").id),
-                (m.site("closure_front_right").id, m.site("closure_rear_right").id),
-            ]
+            # The two halves of each side's closure, one row per side: closure_violation subtracts them.
+            self._closure_a = np.array([m.site(f"closure_front_{side}").id for side in ("left", "right")])
+            self._closure_b = np.array([m.site(f"closure_rear_{side}").id for side in ("left", "right")])
             mujoco.mj_resetDataKeyframe(m, self.data, self._key)
             mujoco.mj_kinematics(m, self.data)
             self.fivebar = {side: FiveBar(FiveBarGeometry.from_data(self.data, side)) for side in ("left", "right")}
@@ -191,11 +190,9 @@ class RoverSim:
             # No control links: the link reads are zeros, and there is no loop to close.
             self._link_qpos = self._link_dof = self._servo = np.zeros(0, dtype=int)
             bogies = ("bogie_left", "bogie_right")
-            self._closure_sites = []
+            self._closure_a = self._closure_b = np.zeros(0, dtype=int)
             self._rocker_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("rocker_left", "rocker_right")])
         self._bogie_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in bogies])
-        self._closure_a = np.array([a for a, _ in self._closure_sites], dtype=int)
-        self._closure_b = np.array([b for _, b in self._closure_sites], dtype=int)
         # The terrain is frozen: its faces and finish line are read every control step, so look them up once.
         self._faces = self.terrain.faces(front_axle_x())
         self._finish_x = self.terrain.finish_x(front_axle_x())
@@ -519,7 +516,7 @@ class RoverSim:
         that writes ``data`` directly must not rely on it until then.
         """
         if self._closure is None:
-            if self._closure_sites:
+            if self._closure_a.size:
                 x = self._site_xpos
                 gaps = x[self._closure_a] - x[self._closure_b]  # one row per closure
                 # The largest squared gap, then one sqrt (monotonic): fewer numpy calls than a norm per closure.
