@@ -120,6 +120,39 @@ def test_seeds_reproduce_bit_for_bit() -> None:
     np.testing.assert_array_equal(first, a.corrupt(clean))
 
 
+@pytest.mark.parametrize("preset", NOISY)
+def test_noise_is_the_row_by_row_realisation_however_the_calls_split(preset: str) -> None:
+    """Drawn ahead in blocks, the noise equals a row-by-row reference bit for bit, for any split into calls.
+
+    The reference draws the turn-on bias, then per row 12 normals (walk, white) and
+    adds ``b_k = b_{k-1} + K sqrt(dt) w_k`` and ``white * v_k + b_k`` (the module's equations).
+    """
+    s = spec(preset)
+    rng_clean = np.random.default_rng(0)
+    clean = rng_clean.standard_normal((700, 6))
+    ref_rng = np.random.default_rng(9)
+    bias = np.array([s.gyro_bias] * 3 + [s.accel_bias] * 3) * ref_rng.standard_normal(6)
+    walk = np.array([s.gyro_bias_walk] * 3 + [s.accel_bias_walk] * 3) * math.sqrt(DT)
+    white = np.array([s.gyro_sigma(HZ)] * 3 + [s.accel_sigma(HZ)] * 3)
+    expected, biases = [], []
+    for row in clean:
+        draw = ref_rng.standard_normal(12)
+        bias = walk * draw[:6] + bias
+        expected.append(row + (white * draw[6:] + bias))
+        biases.append(bias)
+    noise = ImuNoise(preset, HZ)
+    for sizes in ([700], [4] * 175, [1, 3, 0, 64, 65, 4, 200, 63, 300]):
+        noise.reset(seed=9)
+        got, start = [], 0
+        for n in sizes:
+            got.append(noise.corrupt(clean[start : start + n]))
+            start += n
+            if n:
+                np.testing.assert_array_equal(noise.bias, biases[start - 1])  # the bias of the last row taken
+        assert start == len(clean)
+        np.testing.assert_array_equal(np.concatenate(got), np.array(expected))
+
+
 # ---------------------------------------------------------------- conventions
 @pytest.mark.parametrize(("pitch", "roll"), [(0.3, 0.0), (-0.2, 0.0), (0.0, 0.25), (0.2, -0.3)])
 def test_accel_tilt_matches_sim_euler_convention(pitch: float, roll: float) -> None:

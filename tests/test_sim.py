@@ -119,6 +119,16 @@ def test_reads_are_consistent_at_rest():
     assert sim.next_face() is None
 
 
+def test_scalar_reads_equal_the_array_reads_while_driving():
+    """``chassis_x`` and ``wheel_x`` (Python floats for the hot path) are the array reads' values."""
+    sim = RoverSim(StepTerrain(height=0.32, approach=0.5), actuation="passive")
+    for _ in range(60):
+        sim.step(None, 0.7)
+        assert sim.chassis_x() == float(sim.chassis_position()[0])
+        assert sim.wheel_x() == tuple(sim.wheel_positions()[:, 0].tolist())
+    assert sim.next_face() is not None  # the reads were taken in front of the step, where they matter
+
+
 def test_restore_continues_bit_for_bit_on_another_height():
     cmd = np.radians([5.0, 5.0, -5.0, -5.0])
     a = RoverSim(StepTerrain(height=0.25, approach=1.5))
@@ -201,8 +211,7 @@ def test_scene_is_parsed_once_and_each_build_edits_its_own_copy():
 def test_closure_violation_is_that_of_the_current_state():
     def fresh(sim):
         x = sim.data.site_xpos
-        pairs = zip(sim._closure_a.tolist(), sim._closure_b.tolist(), strict=True)
-        return max(float(np.linalg.norm(x[a] - x[b])) for a, b in pairs)
+        return max(float(np.linalg.norm(x[a] - x[b])) for a, b in sim._closure_pairs)
 
     sim = RoverSim(StepTerrain(height=0.32, approach=0.5), actuation="passive")
     at_rest = sim.closure_violation()

@@ -116,9 +116,13 @@ class ActionHead:
 
     def targets(self, action: Any) -> Array:
         """Link targets (rad, paper order) for a normalised action and the latest base command."""
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.settings.size), -1.0, 1.0)
+        # maximum/minimum into a fresh array rather than np.clip: the same values (NaN kept), at a fraction
+        # of np.clip's dispatch cost, every env step.
+        a = np.array(action, dtype=np.float64).reshape(self.settings.size)
+        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
         if self.settings.symmetric:
             a = a[_MIRROR]
         if self.base is None:
             return a * self._scale
-        return np.clip(self.command + a * self._scale, -LINK_LIMIT, LINK_LIMIT)
+        t = self.command + a * self._scale
+        return np.minimum(np.maximum(t, -LINK_LIMIT, out=t), LINK_LIMIT, out=t)

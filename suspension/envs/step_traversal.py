@@ -320,7 +320,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.head.observe(obs)
         self._steps = 0
         self._prev_action = np.zeros(s.action.size)
-        self._x = float(sim.chassis_position()[0])
+        self._x = sim.chassis_x()
         self._xs = [self._x]
         self._peak_pitch = 0.0
         return self._input(obs), {"height": height, "episode_seed": episode_seed}
@@ -360,7 +360,8 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError("call reset() before step()")
         s = self.settings
         loop, sim = self._loop, self._loop.sim
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(s.action.size), -1.0, 1.0)
+        a = np.array(action, dtype=np.float64).reshape(s.action.size)
+        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)  # np.clip's values without its dispatch cost
         self._steps += 1
         try:
             obs = loop.step(self.head.targets(a))
@@ -374,7 +375,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         r_paper, outcome = paper_reward(truth.pitch, yaw, rules.crossed(sim), self._steps, s.max_steps)
         peak = max(self._peak_pitch, abs(math.degrees(truth.pitch)))
         rise, self._peak_pitch = peak - self._peak_pitch, peak
-        x = float(sim.chassis_position()[0])
+        x = sim.chassis_x()
         dx, self._x = x - self._x, x
         terms: tuple[float, ...] = (0.0,) * len(SHAPED_TERMS)
         if s.reward == "shaped":

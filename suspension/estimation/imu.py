@@ -177,6 +177,9 @@ SPECS: dict[str, ImuSpec] = {
 PRESETS = tuple(SPECS)
 """Preset names, for ``--imu-noise``."""
 
+_NOISE_BLOCK = 64
+"""Rows of noise drawn at a time (16 control periods at 200 Hz and 50 Hz)."""
+
 IMU_MOUNT_RANGE = (-5.0, 5.0)
 """Allowed pitch and roll misalignment of the IMU mount, deg (a few times the worst uncalibrated mount)."""
 
@@ -220,6 +223,26 @@ class ImuNoise:
         """Draw a new noise realisation (and turn-on bias) from ``seed``."""
         self._rng = np.random.default_rng(seed)
         self.bias = self._turn_on * self._rng.standard_normal(6)
+        self._noise = self._biases = np.empty((0, 6))
+        self._next = 0
+
+    def _extend(self, rows: int) -> None:
+        """Draw at least ``rows`` more rows of noise after the ones not yet used."""
+        # One row of 12 normals per sample (walk, then white), drawn row-major: a Generator draws each
+        # normal from the bit stream in turn, so one block of rows holds the numbers that row-by-row
+        # calls would draw, and the realisation does not depend on how the samples are split into calls.
+        # Row k's bias includes the walk up to k.
+        rows = max(rows, _NOISE_BLOCK)
+        draws = self._rng.standard_normal((rows, 12))
+        steps = self._step * draws[:, :6]
+        steps[0] += self._biases[-1] if len(self._biases) else self.bias  # sequential sums continue bit for bit
+        biases = steps.cumsum(axis=0)
+        noise = self._white * draws[:, 6:]
+        noise += biases  # white + bias: the same sum as bias + white (IEEE addition commutes)
+        k = self._next
+        self._noise = np.concatenate([self._noise[k:], noise])
+        self._biases = np.concatenate([self._biases[k:], biases])
+        self._next = 0
 
     def corrupt(self, clean: Array) -> Array:
         """Noisy copy of ``clean`` samples, shape (n, 6): gyro xyz, accel xyz."""
@@ -228,16 +251,15 @@ class ImuNoise:
             raise ValueError(f"IMU samples must have shape (n, 6), got {a.shape}")
         if self._ideal:
             return a.copy()
-        # One row of 12 normals per sample (walk, then white), drawn row-major: the realisation does not
-        # depend on how the samples are split into calls. Row k's bias includes the walk up to k.
-        draws = self._rng.standard_normal((a.shape[0], 12))
-        steps = self._step * draws[:, :6]
-        steps[0] += self.bias  # sequential sums continue bit for bit across calls
-        biases = steps.cumsum(axis=0)
-        noise = self._white * draws[:, 6:]
-        noise += biases  # white + bias: the same sum as bias + white (IEEE addition commutes)
-        self.bias = biases[-1]  # a view of this call's own array, which nothing writes into again
-        return a + noise
+        n = a.shape[0]
+        if self._next + n > len(self._noise):
+            # Drawn ahead in blocks: one set of numpy calls per block instead of per control period.
+            self._extend(self._next + n - len(self._noise))
+        k = self._next
+        self._next = k + n
+        if n:
+            self.bias = self._biases[k + n - 1]  # a view of a block, which nothing writes into again
+        return a + self._noise[k : k + n]
 
 
 def mount_rotation(pitch_deg: float, roll_deg: float) -> Array:

@@ -261,6 +261,7 @@ class AttitudeKalmanFilter:
         self._z = np.zeros((2, 1))
         self._gyro_var = self.gyro_density**2
         self._model_dt = math.nan  # dt the bias block of Q was last filled for
+        self._departure_gain = s.departure_gain
         self._departure = 0.0
         self._history = [0.0] * max(1, round(s.departure_hold_s * imu_hz))
         self._slot = 0
@@ -309,10 +310,8 @@ class AttitudeKalmanFilter:
         self.P_prior = self.P
         self.gaps += 1
 
-    def _set_model(self, dt: float) -> None:
-        """Fill F, B and Q in place for the current estimate and ``dt``."""
-        x = self.x
-        pitch, roll = x.item(0), x.item(1)  # Python floats straight from the array (no numpy scalars)
+    def _set_model(self, dt: float, pitch: float, roll: float) -> None:
+        """Fill F, B and Q in place for ``dt`` and the current estimate's ``pitch`` and ``roll``, rad."""
         sr, cr = math.sin(roll), math.cos(roll)
         tn = math.tan(-pitch)
         m01, m02, m11, m12 = -cr, sr, sr * tn, cr * tn  # m[0, 0] = 0 and m[1, 0] = 1 always
@@ -334,28 +333,16 @@ class AttitudeKalmanFilter:
         q01 = (m01 * m11 + m02 * m12) * c
         q[0], q[1], q[5], q[6] = (m01 * m01 + m02 * m02) * c, q01, q01, (1.0 + m11 * m11 + m12 * m12) * c
 
-    def _departure_sample(self, ax: float, ay: float, az: float) -> None:
-        """Push one reading's departure ``max(| |a| - g | - n_sigma sigma_a, 0)`` into the hold window."""
-        dep = max(abs(math.sqrt(ax * ax + ay * ay + az * az) - GRAVITY) - self.deadband, 0.0)
-        hist = self._history
-        slot = self._slot
-        evicted = hist[slot]
-        hist[slot] = dep
-        self._slot = slot + 1 if slot + 1 < len(hist) else 0
-        # The window's maximum, kept incrementally: a full scan only when the sample leaving it was the maximum.
-        if dep >= self._departure:
-            self._departure = dep
-        elif evicted == self._departure:
-            self._departure = max(hist)
-
-    def _set_measurement(self, ax: float, ay: float, az: float, n: int, lead: tuple[float, float]) -> bool:
+    def _set_measurement(
+        self, ax: float, ay: float, az: float, n: int, lead: tuple[float, float], x0: float, x1: float
+    ) -> bool:
         """Fill z and R in place from the mean of ``n`` accelerometer readings; False if it holds no tilt.
 
         The readings' white noise averages down (variance ``sigma_a^2 / n``); the
         motion term does not (a non-gravitational acceleration is not white), so it
         comes from the hold window's peak departure of single readings. ``lead``,
         rad, is added to the tilt (pitch, roll): the motion from the readings' mean
-        time to the period's end.
+        time to the period's end. ``x0``, ``x1``: the state's pitch and roll now.
         """
         z = self._z
         z0, z1 = tilt_from_accel(ax, ay, az)
@@ -366,10 +353,9 @@ class AttitudeKalmanFilter:
             # A non-gravitational acceleration as large as g can point the reading anywhere.
             return False
         # tan of the worst tilt error that an acceleration of this size can cause.
-        motion = self.settings.departure_gain * ratio / math.sqrt(1.0 - ratio * ratio)
+        motion = self._departure_gain * ratio / math.sqrt(1.0 - ratio * ratio)
         r = self.r_sensor / n + motion * motion
         p = self.P
-        x0, x1 = self.x.item(0), self.x.item(1)
         # Innovations wrapped to (-pi, pi] (roll reads +-180 deg upside down); filterpy forms z - Hx itself.
         y0 = _wrap(z0 - x0)
         y1 = _wrap(z1 - x1)
@@ -400,6 +386,11 @@ class AttitudeKalmanFilter:
         sx = sy = sz = 0.0
         mx = my = mz = 0.0
         valid = 0
+        # The departure window (module docstring's d) as locals for the loop: a ring of single readings'
+        # departures max(| |a| - g | - n_sigma sigma_a, 0), and its maximum kept incrementally (a full scan
+        # only when the reading leaving the window was the maximum).
+        hist, slot, size = self._history, self._slot, len(self._history)
+        deadband, departure = self.deadband, self._departure
         for gx, gy, gz, ax, ay, az in rows:
             if -limit <= gx <= limit and -limit <= gy <= limit and -limit <= gz <= limit:
                 sx += gx
@@ -411,28 +402,38 @@ class AttitudeKalmanFilter:
             mx += ax
             my += ay
             mz += az
-            self._departure_sample(ax, ay, az)
+            dep = max(abs(math.sqrt(ax * ax + ay * ay + az * az) - GRAVITY) - deadband, 0.0)
+            evicted = hist[slot]
+            hist[slot] = dep
+            slot = slot + 1 if slot + 1 < size else 0
+            if dep >= departure:
+                departure = dep
+            elif evicted == departure:
+                departure = max(hist)
+        self._slot, self._departure = slot, departure
         n = len(rows)
         lead = (0.0, 0.0)
+        x = self.x.ravel().tolist()  # Python floats straight from the array, one call for all five
         if self._started:
             if valid:
-                self._set_model(valid * dt)
+                self._set_model(valid * dt, x[0], x[1])
                 u = self._u
                 wx, wy, wz = sx / valid, sy / valid, sz / valid
                 u[0, 0], u[1, 0], u[2, 0] = wx, wy, wz
                 self._predict()
+                x = self.x.ravel().tolist()
                 if n > 1:
                     # The mean reading's tilt is that of the period's mean sample time, (n - 1) dt / 2
                     # before its end, where the state now is: carried forward by the gyro's Euler rates
                     # (without it, a 0.5 rad/s pitch motion read 0.2 deg late).
-                    x = self.x
-                    rates = euler_rates((wx - x.item(2), wy - x.item(3), wz - x.item(4)), x.item(0), x.item(1))
+                    rates = euler_rates((wx - x[2], wy - x[3], wz - x[4]), x[0], x[1])
                     lag = 0.5 * (n - 1) * dt
                     lead = (rates[0] * lag, rates[1] * lag)
             if valid < n:
                 self.gap((n - valid) * dt)
+                x = self.x.ravel().tolist()
         self._started = True
-        if self._set_measurement(mx / n, my / n, mz / n, n, lead):
+        if self._set_measurement(mx / n, my / n, mz / n, n, lead, x[0], x[1]):
             self._correct()
 
     def _predict(self) -> None:

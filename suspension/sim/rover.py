@@ -42,6 +42,7 @@ measures the sim against raw ``mj_step``).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import mujoco
@@ -68,6 +69,18 @@ OVERTURN_ANGLE = math.radians(90.0)
 """Bogie rotation relative to its parent link that counts as an overturn."""
 SPEED_RANGE = (0.05, 2.0)
 """Allowed commanded forward speed, m/s."""
+
+
+def _as_slice(index: Array) -> slice | Array:
+    """``index`` as the slice it spans if its entries are consecutive and ascending, else itself.
+
+    A slice writes into an array without numpy's advanced-indexing machinery, which costs more
+    than the write on a hot path.
+    """
+    ids = index.tolist()
+    if ids and ids == list(range(ids[0], ids[0] + len(ids))):
+        return slice(ids[0], ids[0] + len(ids))
+    return index
 
 
 class SimulationError(RuntimeError):
@@ -169,7 +182,10 @@ class RoverSim:
             slice(self._imu_gyro.start, self._imu_accel.stop) if self._imu_gyro.stop == self._imu_accel.start else None
         )
         self._drive = np.array([m.actuator(a).id for a in DRIVES])
+        self._drive_ctrl = _as_slice(self._drive)
         self._wheel_body = np.array([m.body(w).id for w in WHEELS])
+        # The six wheel centres' x out of a list of every body's x (no fancy index on the hot path).
+        self._wheel_x_of = operator.itemgetter(*self._wheel_body.tolist())
         self._wheel_geom = np.array([m.geom(w).id for w in WHEELS])
         # Geom id -> wheel index (-1 for every other geom), for the vectorised contact scan.
         self._wheel_of_geom = np.full(m.ngeom + 1, -1, dtype=np.intp)
@@ -179,18 +195,21 @@ class RoverSim:
             self._link_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in LINK_JOINTS])
             self._link_dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in LINK_JOINTS])
             self._servo = np.array([m.actuator(a).id for a in SERVOS])
+            self._servo_ctrl = _as_slice(self._servo)
             bogies: tuple[str, ...] = ("bogie_front_left", "bogie_rear_left", "bogie_front_right", "bogie_rear_right")
-            # The two halves of each side's closure, one row per side: closure_violation subtracts them.
-            self._closure_a = np.array([m.site(f"closure_front_{side}").id for side in ("left", "right")])
-            self._closure_b = np.array([m.site(f"closure_rear_{side}").id for side in ("left", "right")])
+            # The two halves of each side's closure (site ids): closure_violation subtracts them.
+            self._closure_pairs = tuple(
+                (m.site(f"closure_front_{side}").id, m.site(f"closure_rear_{side}").id) for side in ("left", "right")
+            )
             mujoco.mj_resetDataKeyframe(m, self.data, self._key)
             mujoco.mj_kinematics(m, self.data)
             self.fivebar = {side: FiveBar(FiveBarGeometry.from_data(self.data, side)) for side in ("left", "right")}
         else:
             # No control links: the link reads are zeros, and there is no loop to close.
             self._link_qpos = self._link_dof = self._servo = np.zeros(0, dtype=int)
+            self._servo_ctrl = _as_slice(self._servo)
             bogies = ("bogie_left", "bogie_right")
-            self._closure_a = self._closure_b = np.zeros(0, dtype=int)
+            self._closure_pairs = ()
             self._rocker_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("rocker_left", "rocker_right")])
         self._bogie_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in bogies])
         # The terrain is frozen: its faces and finish line are read every control step, so look them up once.
@@ -356,7 +375,7 @@ class RoverSim:
         """
         check_range("speed", wheel_speed, -SPEED_RANGE[1], SPEED_RANGE[1], unit="m/s")
         d = self.data
-        d.ctrl[self._drive] = wheel_speed / WHEEL_RADIUS
+        d.ctrl[self._drive_ctrl] = wheel_speed / WHEEL_RADIUS
         applied: Array | None = None
         if self.actuation == "servo":
             targets = self.clip_links(link_targets) if link_targets is not None else self._last_targets()
@@ -371,7 +390,7 @@ class RoverSim:
                 np.minimum(np.maximum(self._integral, floor, out=self._integral), lim, out=self._integral)
             offset = (ki / kp) * self._integral if kp > 0.0 else 0.0
             cmd = targets + offset
-            d.ctrl[self._servo] = np.minimum(np.maximum(cmd, -LINK_LIMIT, out=cmd), LINK_LIMIT, out=cmd)
+            d.ctrl[self._servo_ctrl] = np.minimum(np.maximum(cmd, -LINK_LIMIT, out=cmd), LINK_LIMIT, out=cmd)
             self._targets = targets
             applied = targets
         self._closure = None
@@ -440,6 +459,10 @@ class RoverSim:
         """Chassis centre in the world, m."""
         return self._xpos[self._chassis].copy()
 
+    def chassis_x(self) -> float:
+        """Chassis centre's world x, m (``chassis_position()[0]`` as a Python float, without the copy)."""
+        return self._xpos.item(self._chassis, 0)
+
     def chassis_velocity(self) -> Array:
         """Chassis centre's linear velocity in the world, m/s."""
         vel = self._vel6
@@ -496,6 +519,11 @@ class RoverSim:
         """Wheel centres in the world, shape (6, 3), order of ``WHEELS``."""
         return self._xpos[self._wheel_body]
 
+    def wheel_x(self) -> tuple[float, ...]:
+        """Wheel centres' world x, m, order of ``WHEELS`` (``wheel_positions()[:, 0]`` as Python floats)."""
+        x: tuple[float, ...] = self._wheel_x_of(self._xpos[:, 0].tolist())
+        return x
+
     def wheel_contacts(self) -> NDArray[np.bool_]:
         """Whether each wheel touches the terrain, order of ``WHEELS``."""
         touching = np.zeros(len(WHEELS) + 1, dtype=bool)  # the last slot collects every non-wheel geom
@@ -516,13 +544,16 @@ class RoverSim:
         that writes ``data`` directly must not rely on it until then.
         """
         if self._closure is None:
-            if self._closure_a.size:
-                x = self._site_xpos
-                gaps = x[self._closure_a] - x[self._closure_b]  # one row per closure
-                # The largest squared gap, then one sqrt (monotonic): fewer numpy calls than a norm per closure.
-                self._closure = math.sqrt(max((gaps * gaps).sum(axis=1).tolist()))
-            else:
-                self._closure = 0.0
+            worst = 0.0
+            if self._closure_pairs:
+                # Python floats for these few sites: the products and the left-to-right sum numpy's row
+                # sum makes, bit for bit, without its calls. The largest squared gap, then one sqrt.
+                x = self._site_xpos.tolist()
+                for a, b in self._closure_pairs:
+                    pa, pb = x[a], x[b]
+                    dx, dy, dz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
+                    worst = max(worst, dx * dx + dy * dy + dz * dz)
+            self._closure = math.sqrt(worst)
         return self._closure
 
     def faces(self) -> tuple[Face, ...]:
@@ -535,7 +566,7 @@ class RoverSim:
 
     def next_face(self) -> Face | None:
         """The first face that the rearmost wheel has not yet cleared by a wheel radius."""
-        x = min(self._xpos[self._wheel_body, 0].tolist())
+        x = min(self.wheel_x())
         for face in self._faces:
             if face.x + WHEEL_RADIUS > x:
                 return face

@@ -128,7 +128,7 @@ class ClosedLoop:
 
     def terrain_truth(self) -> tuple[float, float]:
         """The true (distance from the chassis centre to the next face, its height), m (50 and 0 if none)."""
-        x = float(self.sim.chassis_position()[0])
+        x = self.sim.chassis_x()
         face = self.sim.next_face()
         distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
         height = face.height if face is not None else 0.0
@@ -144,6 +144,10 @@ class ClosedLoop:
         """
         noisy = self.noise.corrupt(self.mount.rotate(clean))
         per = self._per_control
+        if len(noisy) == per:  # the stepped case: one period
+            self.last_imu = noisy
+            self.estimate = update_many(self.estimator, noisy, self._dt_imu)
+            return
         self.last_imu = noisy[-per:]
         # One estimator call per control period (the filter's correction period), as a stepped run makes.
         for start in range(0, len(noisy), per):

@@ -642,7 +642,7 @@ class TerrainPerception:
         """
         if self.spec.exact:
             # The same float operations as ClosedLoop.observation: the paper protocol's numbers must not move.
-            x = float(sim.chassis_position()[0])
+            x = sim.chassis_x()
             face = sim.next_face()
             distance = face.x - x if face is not None else NO_OBSTACLE_DISTANCE
             height = face.height if face is not None else 0.0

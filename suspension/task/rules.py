@@ -61,7 +61,7 @@ def crossed(sim: RoverSim) -> bool:
     """Whether every wheel is past the terrain's finish line (for a step: on top, past the face)."""
     finish = sim.finish_x()
     # Six Python floats: cheaper than a numpy reduction every step; a NaN compares False, as in numpy.
-    return all(x > finish for x in sim.wheel_positions()[:, 0].tolist())
+    return all(x > finish for x in sim.wheel_x())
 
 
 def flipped(pitch: float, roll: float) -> bool:
