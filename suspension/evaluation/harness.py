@@ -136,7 +136,7 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         pos = sim.chassis_position()
         vel = sim.chassis_velocity()
         yaw = sim.chassis_pitch_roll_yaw()[2]  # cached with the pitch and roll the truth just read
-        wx = sim.wheel_positions()[:, 0].tolist()  # order FL, ML, RL, FR, MR, RR
+        wx = sim.wheel_x()  # order FL, ML, RL, FR, MR, RR
         vz = float(vel[2])
         row = rows[n]
         row[c_t] = sim.time

@@ -172,6 +172,8 @@ class RoverSim:
         self._qvel = self.data.qvel
         self._xpos = self.data.xpos
         self._site_xpos = self.data.site_xpos
+        self._qfrc_spring = self.data.qfrc_spring
+        self._qfrc_damper = self.data.qfrc_damper
         m = self.model
         self._key = m.key("home").id
         self._chassis = m.body("chassis").id
@@ -192,8 +194,10 @@ class RoverSim:
         self._wheel_of_geom[self._wheel_geom] = np.arange(len(WHEELS))
         self.fivebar: dict[str, FiveBar] = {}
         if rover == "fivebar":
-            self._link_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in LINK_JOINTS])
-            self._link_dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in LINK_JOINTS])
+            # Index arrays as intp (MuJoCo's address arrays are int32): numpy's fancy indexing is several times
+            # cheaper with intp indices, and these run every control step.
+            self._link_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in LINK_JOINTS], dtype=np.intp)
+            self._link_dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in LINK_JOINTS], dtype=np.intp)
             self._servo = np.array([m.actuator(a).id for a in SERVOS])
             self._servo_ctrl = _as_slice(self._servo)
             bogies: tuple[str, ...] = ("bogie_front_left", "bogie_rear_left", "bogie_front_right", "bogie_rear_right")
@@ -210,8 +214,10 @@ class RoverSim:
             self._servo_ctrl = _as_slice(self._servo)
             bogies = ("bogie_left", "bogie_right")
             self._closure_pairs = ()
-            self._rocker_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("rocker_left", "rocker_right")])
-        self._bogie_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in bogies])
+            self._rocker_qpos = np.array(
+                [m.jnt_qposadr[m.joint(j).id] for j in ("rocker_left", "rocker_right")], dtype=np.intp
+            )
+        self._bogie_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in bogies], dtype=np.intp)
         # The terrain is frozen: its faces and finish line are read every control step, so look them up once.
         self._faces = self.terrain.faces(front_axle_x())
         self._finish_x = self.terrain.finish_x(front_axle_x())
@@ -495,7 +501,7 @@ class RoverSim:
             return np.zeros(4)
         if self.actuation == "servo":
             return self.data.actuator_force[self._servo]
-        return self.data.qfrc_spring[self._link_dof] + self.data.qfrc_damper[self._link_dof]
+        return self._qfrc_spring[self._link_dof] + self._qfrc_damper[self._link_dof]
 
     def bogie_angles(self) -> Array:
         """Bogie hinge angles relative to their parent link, rad.
@@ -507,7 +513,7 @@ class RoverSim:
 
     def overturned(self) -> bool:
         """Whether a bogie has rotated past 90 deg relative to its parent link (bogie overturn)."""
-        return any(abs(a) > OVERTURN_ANGLE for a in self.data.qpos[self._bogie_qpos].tolist())
+        return any(abs(a) > OVERTURN_ANGLE for a in self._qpos[self._bogie_qpos].tolist())
 
     def rocker_angles(self) -> Array:
         """Rocker-bogie only: left and right rocker angles, rad (the differential keeps them opposite)."""
@@ -529,7 +535,8 @@ class RoverSim:
         touching = np.zeros(len(WHEELS) + 1, dtype=bool)  # the last slot collects every non-wheel geom
         d = self.data
         if d.ncon:
-            touching[self._wheel_of_geom[d.contact.geom[: d.ncon]]] = True
+            # MuJoCo's geom ids are int32; numpy's fancy indexing is several times cheaper with intp indices.
+            touching[self._wheel_of_geom[d.contact.geom[: d.ncon].astype(np.intp)]] = True
         return touching[:-1]
 
     def imu(self) -> Array:

@@ -610,7 +610,7 @@ class TerrainPerception:
             raise ValueError(f"the rover model has no {SENSOR_SITE!r} site to cast the scan from") from None
         self._chassis = m.body("chassis").id
         self._site_body = m.site_pos[self._site].copy()
-        self._wheel_qpos = np.array([m.jnt_qposadr[m.joint(w).id] for w in WHEELS])
+        self._wheel_qpos = np.array([m.jnt_qposadr[m.joint(w).id] for w in WHEELS], dtype=np.intp)
         self._wheel_body = np.array([m.body(w).id for w in WHEELS])
         # Geom id -> wheel index (-1 for every other geom), and for a contact's (geom1, geom2), flattened: +1 when
         # geom1 is the terrain's and geom2 a wheel (MuJoCo's normal, geom1 to geom2, then pushes the wheel), -1
