@@ -172,6 +172,7 @@ class RoverSim:
         self._qvel = self.data.qvel
         self._xpos = self.data.xpos
         self._site_xpos = self.data.site_xpos
+        self._xmat = self.data.xmat
         self._qfrc_spring = self.data.qfrc_spring
         self._qfrc_damper = self.data.qfrc_damper
         m = self.model
@@ -449,7 +450,7 @@ class RoverSim:
         loop's truth, the harness and the env all read it every step).
         """
         if self._euler is None:
-            self._euler = euler_from_xmat(self.data.xmat[self._chassis])
+            self._euler = euler_from_xmat(self._xmat[self._chassis])
         return self._euler
 
     def chassis_pitch_roll(self) -> tuple[float, float]:

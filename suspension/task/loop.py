@@ -29,6 +29,10 @@ if TYPE_CHECKING:
     from suspension.task.scenario import Scenario
 
 
+_NO_COVARIANCE = np.zeros((2, 2))
+_NO_COVARIANCE.flags.writeable = False  # shared by every truth estimate: nobody may write into it
+
+
 class ClosedLoop:
     """One rover with its IMU and estimator, stepped once per control period."""
 
@@ -156,8 +160,9 @@ class ClosedLoop:
     def truth(self) -> Estimate:
         """The true attitude and rates (for scoring and the truth estimator only)."""
         pitch, roll = self.sim.chassis_pitch_roll()
-        pitch_rate, roll_rate = euler_rates(self.sim.chassis_rates(), pitch, roll)
-        return Estimate(pitch=pitch, roll=roll, pitch_rate=pitch_rate, roll_rate=roll_rate)
+        # The rates as Python floats (one call, not three numpy-scalar reads); the truth has no covariance.
+        pitch_rate, roll_rate = euler_rates(self.sim.chassis_rates().tolist(), pitch, roll)
+        return Estimate(pitch, roll, pitch_rate, roll_rate, _NO_COVARIANCE)
 
     def observation(self) -> Observation:
         """What a controller sees now: the estimate, the terrain ahead and the encoders."""
