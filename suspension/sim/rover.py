@@ -232,7 +232,9 @@ class RoverSim:
         self._integral_limit = (
             self.physics.servo_integral_limit / (ki * np.asarray(servo_gain_scale, dtype=float)) if ki > 0.0 else None
         )
-        self._integral_floor = -self._integral_limit if self._integral_limit is not None else None
+        self._integral_limits = (
+            np.broadcast_to(self._integral_limit, (4,)).tolist() if self._integral_limit is not None else None
+        )
         self._warnings = 0
         self._closure: float | None = None  # closure violation of the current state, once computed
         self._euler: tuple[float, float, float] | None = None  # chassis (pitch, roll, yaw) of the current state
@@ -388,16 +390,24 @@ class RoverSim:
             targets = self.clip_links(link_targets) if link_targets is not None else self._last_targets()
             if self._stuck:
                 targets = self._hold_stuck(targets)
-            error = targets - d.qpos[self._link_qpos]
+            # The PI servo's target offset in Python floats, link by link: the same IEEE operations as the
+            # elementwise numpy expressions (integral += error dt, clamped; cmd = target + ki/kp integral,
+            # clamped to the link range), without a dozen numpy calls on 4-vectors every step.
             ki, kp = self.physics.servo_ki, self.physics.servo_kp
-            self._integral += error * self.physics.control_dt
-            # maximum/minimum with out= rather than np.clip: the same values, cheaper on 4-vectors every step.
-            lim, floor = self._integral_limit, self._integral_floor
-            if lim is not None and floor is not None:
-                np.minimum(np.maximum(self._integral, floor, out=self._integral), lim, out=self._integral)
-            offset = (ki / kp) * self._integral if kp > 0.0 else 0.0
-            cmd = targets + offset
-            d.ctrl[self._servo_ctrl] = np.minimum(np.maximum(cmd, -LINK_LIMIT, out=cmd), LINK_LIMIT, out=cmd)
+            gain = ki / kp if kp > 0.0 else None
+            dt, lims = self.physics.control_dt, self._integral_limits
+            t, q = targets.tolist(), self._qpos[self._link_qpos].tolist()
+            integral = self._integral.tolist()
+            cmd = [0.0] * 4
+            for i in range(4):
+                v = integral[i] + (t[i] - q[i]) * dt
+                if lims is not None:
+                    v = min(max(v, -lims[i]), lims[i])
+                integral[i] = v
+                c = t[i] + gain * v if gain is not None else t[i] + 0.0
+                cmd[i] = min(max(c, -LINK_LIMIT), LINK_LIMIT)
+            self._integral[:] = integral
+            d.ctrl[self._servo_ctrl] = cmd
             self._targets = targets
             applied = targets
         self._closure = None
