@@ -34,7 +34,7 @@ import numpy as np
 from suspension.settings import check_choice, check_range
 from suspension.sim.kinematics import LINK_LIMIT
 from suspension.task.observation import OBS_BOUND, Observation
-from suspension.types import Array
+from suspension.types import Array, clip_in_place
 
 ACTION_FORMS = ("absolute", "residual")
 """How an action maps to link targets (module docstring)."""
@@ -116,13 +116,9 @@ class ActionHead:
 
     def targets(self, action: Any) -> Array:
         """Link targets (rad, paper order) for a normalised action and the latest base command."""
-        # maximum/minimum into a fresh array rather than np.clip: the same values (NaN kept), at a fraction
-        # of np.clip's dispatch cost, every env step.
-        a = np.array(action, dtype=np.float64).reshape(self.settings.size)
-        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
+        a = clip_in_place(np.array(action, dtype=np.float64).reshape(self.settings.size), -1.0, 1.0)
         if self.settings.symmetric:
             a = a[_MIRROR]
         if self.base is None:
             return a * self._scale
-        t = self.command + a * self._scale
-        return np.minimum(np.maximum(t, -LINK_LIMIT, out=t), LINK_LIMIT, out=t)
+        return clip_in_place(self.command + a * self._scale, -LINK_LIMIT, LINK_LIMIT)

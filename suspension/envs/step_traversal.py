@@ -111,6 +111,7 @@ from suspension.task.rules import (
     paper_reward,
 )
 from suspension.task.scenario import Scenario
+from suspension.types import clip_in_place
 
 ENV_ID = "suspension/StepTraversal-v0"
 """The registered gymnasium id."""
@@ -360,8 +361,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError("call reset() before step()")
         s = self.settings
         loop, sim = self._loop, self._loop.sim
-        a = np.array(action, dtype=np.float64).reshape(s.action.size)
-        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)  # np.clip's values without its dispatch cost
+        a = clip_in_place(np.array(action, dtype=np.float64).reshape(s.action.size), -1.0, 1.0)
         self._steps += 1
         try:
             obs = loop.step(self.head.targets(a))

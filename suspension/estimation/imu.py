@@ -16,8 +16,9 @@ Each axis of each sensor gets three error terms (IEEE Std 952 style):
 Draws come from one :class:`numpy.random.Generator` seeded at reset, so a seed
 reproduces a realisation bit for bit. They are drawn ahead, a block of rows at a
 time (one set of numpy calls per 16 control periods rather than per period); the
-realisation is the row-by-row one, however the samples are split into calls. A "±x typ." datasheet tolerance is used
-as the 1-sigma of the turn-on bias (conservative).
+realisation is the row-by-row one, however the samples are split into calls.
+A "±x typ." datasheet tolerance is used as the 1-sigma of the turn-on bias
+(conservative).
 
 Where the figures come from (values per axis):
 

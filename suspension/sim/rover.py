@@ -229,12 +229,11 @@ class RoverSim:
         # The I term's torque, ki * scale * integral, is clamped per link at the integral limit; its target
         # offset (ki * scale) / (kp * scale) * integral = ki / kp * integral does not depend on the scale.
         ki = self.physics.servo_ki
-        self._integral_limit = (
+        # Per link, the largest |integral| (rad s) as Python floats for the servo step; None without an I term.
+        limit = (
             self.physics.servo_integral_limit / (ki * np.asarray(servo_gain_scale, dtype=float)) if ki > 0.0 else None
         )
-        self._integral_limits = (
-            np.broadcast_to(self._integral_limit, (4,)).tolist() if self._integral_limit is not None else None
-        )
+        self._integral_limits = np.broadcast_to(limit, (4,)).tolist() if limit is not None else None
         self._warnings = 0
         self._closure: float | None = None  # closure violation of the current state, once computed
         self._euler: tuple[float, float, float] | None = None  # chassis (pitch, roll, yaw) of the current state

@@ -148,10 +148,6 @@ class ClosedLoop:
         """
         noisy = self.noise.corrupt(self.mount.rotate(clean))
         per = self._per_control
-        if len(noisy) == per:  # the stepped case: one period
-            self.last_imu = noisy
-            self.estimate = update_many(self.estimator, noisy, self._dt_imu)
-            return
         self.last_imu = noisy[-per:]
         # One estimator call per control period (the filter's correction period), as a stepped run makes.
         for start in range(0, len(noisy), per):

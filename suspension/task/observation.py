@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from suspension.sim.kinematics import LINK_LIMIT
-from suspension.types import Array
+from suspension.types import Array, clip_in_place
 
 OBS_BOUND = 50.0
 """The paper's bound on each observation value."""
@@ -76,8 +76,7 @@ class Observation:
             [math.degrees(self.pitch), math.degrees(self.roll), self.distance, 100.0 * self.obstacle_height],
             dtype=np.float32,
         )
-        # maximum/minimum in place: np.clip's values (NaN kept) without its dispatch, every env step.
-        return np.minimum(np.maximum(v, -OBS_BOUND, out=v), OBS_BOUND, out=v)
+        return clip_in_place(v, -OBS_BOUND, OBS_BOUND)
 
 
 def observation_size(mode: str) -> int:
