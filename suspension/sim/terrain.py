@@ -18,14 +18,17 @@ own seed, so a terrain is a value: equal fields, equal ground.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from suspension.settings import check_range
+from suspension.types import Array
 
 STEP_HEIGHT_RANGE = (0.0, 0.45)
 APPROACH_RANGE = (0.5, 20.0)
@@ -73,6 +76,10 @@ class Terrain(Protocol):
         """Add the terrain's geoms to ``spec``."""
         ...
 
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """The ground's height at world ``x`` (any shape) and lateral ``y`` (+ left), m: the map of the terrain."""
+        ...
+
 
 def _box(spec: mujoco.MjSpec, name: str, x0: float, x1: float, y0: float, y1: float, top: float) -> None:
     """An axis-aligned terrain box spanning [x0, x1] x [y0, y1] from the ground up to ``top``."""
@@ -85,6 +92,15 @@ def _box(spec: mujoco.MjSpec, name: str, x0: float, x1: float, y0: float, y1: fl
         size=[(x1 - x0) / 2, (y1 - y0) / 2, top / 2],
         pos=[(x0 + x1) / 2, (y0 + y1) / 2, top / 2],
     )
+
+
+def _as_x(x: ArrayLike) -> Array:
+    return np.asarray(x, dtype=float)
+
+
+def _box_height(x: Array, x0: float, x1: float, top: float) -> Array:
+    """Height of a box's top over [x0, x1] (0 elsewhere), the ground plane's 0 outside it."""
+    return np.where((x >= x0) & (x <= x1), max(top, 0.0), 0.0)
 
 
 class _FlatStart:
@@ -171,6 +187,28 @@ class StepTerrain(_OneFace):
             else:
                 self._add_shaped(spec, face)
 
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """The step's surface at world ``x`` and lateral ``y``: 0 before the face, the edge's arc, the top (m)."""
+        x = _as_x(x)
+        faces = self.faces(front_axle_x)
+        if not faces:
+            return np.zeros_like(x)
+        face = faces[0]
+        yaw = math.radians(self.yaw_deg)
+        cu, su = math.cos(yaw), math.sin(yaw)
+        width = self.width + 2.0 * self.length * abs(su) if (self.yaw_deg or self.edge_radius) else self.width
+        # Into the face's frame: u past the face, v along it (the inverse of _add_shaped's world()).
+        dx = x - face.x
+        u = dx * cu + y * su
+        v = -dx * su + y * cu
+        h, r = face.height, self.edge_radius
+        on = (u >= 0.0) & (u <= self.length) & (np.abs(v) <= width / 2)
+        z = np.full_like(u, h)
+        if r > 0.0:
+            arc = u < r
+            z = np.where(arc, h - r + np.sqrt(np.maximum(r * r - (r - u) ** 2, 0.0)), z)
+        return np.where(on, z, 0.0)
+
     def _add_shaped(self, spec: mujoco.MjSpec, face: Face) -> None:
         """The yawed and/or rounded step, from parts placed in the face's frame (u past the face, v along it)."""
         yaw = math.radians(self.yaw_deg)
@@ -236,6 +274,14 @@ class AsymmetricStepTerrain(_OneFace):
         for face in self.faces(front_axle_x):
             _box(spec, "step", face.x, face.x + 12.0, 0.0, 1.5, face.height)
 
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """The step's top under the left half of the path (y >= 0), the ground elsewhere (m)."""
+        x = _as_x(x)
+        if not self.faces(front_axle_x) or not 0.0 <= y <= 1.5:
+            return np.zeros_like(x)
+        face = self.faces(front_axle_x)[0]
+        return _box_height(x, face.x, face.x + 12.0, face.height)
+
 
 @dataclass(frozen=True)
 class DropTerrain(_OneFace):
@@ -266,6 +312,13 @@ class DropTerrain(_OneFace):
         """The platform, from well behind the rover to the edge."""
         edge = front_axle_x + self.approach
         _box(spec, "platform", -5.0, edge, -1.5, 1.5, self.height)
+
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """The platform's top up to the edge, the ground beyond it (m)."""
+        x = _as_x(x)
+        if abs(y) > 1.5:
+            return np.zeros_like(x)
+        return _box_height(x, -5.0, front_axle_x + self.approach, self.height)
 
 
 @dataclass(frozen=True)
@@ -334,6 +387,20 @@ class StepsTerrain(_FlatStart):
             end = faces[i + 1].x if i + 1 < len(faces) else face.x + 12.0
             _box(spec, f"steps_{i}", face.x, end, -1.5, 1.5, level)
 
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """Each level's top between its face and the next (m)."""
+        x = _as_x(x)
+        z = np.zeros_like(x)
+        if abs(y) > 1.5:
+            return z
+        faces = self.faces(front_axle_x)
+        level = 0.0
+        for i, face in enumerate(faces):
+            level += face.height
+            end = faces[i + 1].x if i + 1 < len(faces) else face.x + 12.0
+            z = np.where((x >= face.x) & (x <= end), max(level, 0.0), z)
+        return z
+
 
 @dataclass(frozen=True)
 class RoughTerrain(_FlatStart):
@@ -393,6 +460,21 @@ class RoughTerrain(_FlatStart):
         z = z * fade[None, :]
         return np.asarray(z - z.min() * fade[None, :])
 
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """The heightfield's elevation, bilinear between its samples (MuJoCo's triangles differ by < 1 mm here), m."""
+        x = _as_x(x)
+        z = _rough_elevation(self)
+        ny, nx = z.shape
+        x0 = front_axle_x + self.approach
+        fx = np.clip((x - x0) / self.length * (nx - 1), 0.0, nx - 1.0)
+        fy = min(max((y + 1.5) / 3.0 * (ny - 1), 0.0), ny - 1.0)
+        i0 = np.minimum(np.floor(fx).astype(int), nx - 2)
+        j0 = min(int(fy), ny - 2)
+        ax, ay = fx - i0, fy - j0
+        row = (1.0 - ay) * z[j0] + ay * z[j0 + 1]
+        out = (1.0 - ax) * row[i0] + ax * row[i0 + 1]
+        return np.where((x >= x0) & (x <= x0 + self.length), out, 0.0)
+
     def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
         """A heightfield asset and its geom."""
         z = self.elevation()
@@ -409,3 +491,9 @@ class RoughTerrain(_FlatStart):
             hfieldname="rough",
             pos=[front_axle_x + self.approach + self.length / 2, 0.0, 0.0],
         )
+
+
+@functools.lru_cache(maxsize=16)
+def _rough_elevation(terrain: RoughTerrain) -> Array:
+    """A rough terrain's heightfield, computed once per terrain value (the map lookups reuse it)."""
+    return terrain.elevation()
