@@ -213,14 +213,21 @@ def test_closure_violation_is_that_of_the_current_state():
         x = sim.data.site_xpos
         return max(float(np.linalg.norm(x[a] - x[b])) for a, b in sim._closure_pairs)
 
+    # np.linalg.norm sums the squares through BLAS (its kernel, chosen for the CPU, sets the order of the sums
+    # and whether multiply-adds fuse), the sim in Python floats: the two agree to a few ulps, not bit for bit on
+    # every CPU. 1e-12 relative is ~4,500 ulps; a stale value (the previous step's) is at least 2.7e-6 relative
+    # away here.
+    def same(a, b):
+        return a == pytest.approx(b, rel=1e-12, abs=1e-18)
+
     sim = RoverSim(StepTerrain(height=0.32, approach=0.5), actuation="passive")
     at_rest = sim.closure_violation()
-    assert at_rest == fresh(sim)
+    assert same(at_rest, fresh(sim))
     values = []
     for _ in range(120):
         sim.step(None, 0.7)
         values.append(sim.closure_violation())
-        assert values[-1] == fresh(sim)  # bit for bit what np.linalg.norm gives
+        assert same(values[-1], fresh(sim))
     assert len(set(values)) > 100  # a new value every step, not a stale cache
     snap = sim.snapshot()
     sim.step(None, 0.7)

@@ -95,3 +95,29 @@ def test_view_opens_the_viewer_and_runs_the_closed_loop_in_real_time():
     # The closed loop ran in the viewer until the 0.1 m step was crossed, and the episode's end was reported
     # (--max-seconds only guards against a hang; a loaded machine just takes longer).
     assert "passive: crossed at t=" in proc.stdout
+
+
+def test_closing_the_viewer_waits_for_its_render_thread():
+    """``is_running()`` turns false when the exit is requested; the render thread ends later (the view segfault)."""
+    xvfb, display = _xvfb()
+    code = (
+        "import mujoco, mujoco.viewer, threading\n"
+        "from suspension.sim.rover import RoverSim\n"
+        "from suspension.sim.viewer import close_viewer, viewer_threads\n"
+        "sim = RoverSim()\n"
+        "v = mujoco.viewer.launch_passive(sim.model, sim.data)\n"
+        "v.sync()\n"
+        "assert viewer_threads(), 'no viewer thread found by name'\n"
+        "assert close_viewer(v)\n"
+        "print('alive after close:', len(viewer_threads()))\n"
+    )
+    try:
+        env = {**os.environ, "DISPLAY": display, "MUJOCO_GL": "glfw"}
+        proc = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=False
+        )
+    finally:
+        xvfb.terminate()
+        xvfb.wait()
+    assert proc.returncode == 0, proc.stderr
+    assert "alive after close: 0" in proc.stdout

@@ -429,7 +429,9 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._renderer.close()
             self._renderer = None
         if self._viewer is not None:
-            self._viewer.close()
+            from suspension.sim.viewer import close_viewer
+
+            close_viewer(self._viewer)
             self._viewer = None
 
     def close(self) -> None:

@@ -860,6 +860,7 @@ def _video(args: argparse.Namespace) -> int:
 def _view(args: argparse.Namespace) -> int:
     import mujoco.viewer
 
+    from suspension.sim.viewer import close_viewer
     from suspension.task import rules
     from suspension.task.loop import build_loop
 
@@ -909,12 +910,8 @@ def _view(args: argparse.Namespace) -> int:
             # Real time: wait until the wall clock catches up with the simulation.
             lag = sim.time / args.realtime - (time.perf_counter() - start)
             time.sleep(max(0.0, min(lag, 0.05)) if not outcome else 0.05)
-        viewer.close()
-        # The viewer renders on its own thread: let it finish before the model and data it reads go away.
-        deadline = time.perf_counter() + 5.0
-        while viewer.is_running() and time.perf_counter() < deadline:
-            time.sleep(0.01)
-        time.sleep(0.2)
+        # The viewer renders on its own thread: it must end before the model and data it reads go away.
+        close_viewer(viewer)
     return 0
 
 
