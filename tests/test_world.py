@@ -34,7 +34,7 @@ def field() -> Protocol:
 
 # ---------------------------------------------------------------- protocols
 def test_packaged_protocols_load_and_are_named_by_their_files():
-    assert protocols.available() == ["paper", "field"]
+    assert protocols.available() == ["paper", "field", "terrain"]
     for name in protocols.available():
         assert protocols.load(name).name == name
 
@@ -150,7 +150,7 @@ def test_protocol_yaml_errors_name_the_key(tmp_path, body, words):
 
 
 def test_unknown_protocol_names_the_choices():
-    with pytest.raises(SettingsError, match="paper, field or a path"):
+    with pytest.raises(SettingsError, match="paper, field, terrain or a path"):
         protocols.load("lab")
 
 

@@ -125,7 +125,13 @@ def _scenario_flags(p: argparse.ArgumentParser, *, terrain: bool = True, seed_he
     g = p.add_argument_group("scenario")
     if terrain:
         g.add_argument(
-            "--scenario", "--terrain", dest="terrain", default="step", choices=terrains.available(), help="terrain"
+            "--scenario",
+            "--terrain",
+            dest="terrain",
+            default=None,
+            metavar="TERRAIN",
+            help=f"terrain: one of {', '.join(terrains.available())} (default: step); under --protocol terrain, "
+            "a comma list of families restricts the run to them (default: every family)",
         )
         g.add_argument("--rover", default="fivebar", choices=ROVERS, help="rover")
         g.add_argument("--step-height", type=_float, default=0.32, metavar="M", help="step height (drop: its depth), m")
@@ -403,6 +409,19 @@ def _controllers(arg: str) -> list[str]:
     return list(dict.fromkeys(chosen))
 
 
+def _terrain_names(args: argparse.Namespace) -> list[str]:
+    """``--terrain``'s names (one, or a comma list of families), each a registered terrain."""
+    arg = getattr(args, "terrain", None)
+    if arg is None:
+        return [Scenario.terrain]
+    names = list(dict.fromkeys(t.strip() for t in arg.split(",") if t.strip()))
+    bad = [t for t in names if t not in terrains.available()]
+    if bad or not names:
+        raise CliError(f"--terrain {arg!r}: unknown {', '.join(bad) or 'terrain'}; choose from "
+                       f"{', '.join(terrains.available())}")
+    return names
+
+
 def _scenario(args: argparse.Namespace, **fixed: Any) -> Scenario:
     fields = {
         "speed": args.speed,
@@ -414,9 +433,13 @@ def _scenario(args: argparse.Namespace, **fixed: Any) -> Scenario:
         "spring_rate": args.spring_rate,
         "seed": args.seed,
     }
-    for key in ("terrain", "rover", "step_height", "roughness"):
+    for key in ("rover", "step_height", "roughness"):
         if hasattr(args, key):
             fields[key] = getattr(args, key)
+    if hasattr(args, "terrain"):
+        names = _terrain_names(args)
+        # Under a protocol of families each world brings its own terrain: the base keeps the default step.
+        fields["terrain"] = names[0] if len(names) == 1 else Scenario.terrain
     fields.update(fixed)
     if getattr(args, "fault", None):
         try:
@@ -575,8 +598,19 @@ def _evaluate_all(
 
 # ----------------------------------------------------------------------------- subcommands
 def _world(args: argparse.Namespace) -> tuple[Protocol, Callable[[Scenario, int], Scenario]]:
-    """The protocol of ``--protocol`` and the world function episodes run in (``--perception`` overrides)."""
+    """The protocol of ``--protocol`` and the world function episodes run in (``--perception`` overrides).
+
+    Under a protocol of terrain families, ``--terrain`` restricts it to the families named.
+    """
     protocol = load_protocol(args.protocol)
+    if protocol.terrains is not None and getattr(args, "terrain", None) is not None:
+        try:
+            protocol = protocol.restricted(tuple(_terrain_names(args)))
+        except SettingsError as exc:
+            raise CliError(f"--terrain: {exc}") from None
+    elif getattr(args, "terrain", None) is not None and len(_terrain_names(args)) > 1:
+        raise CliError(f"--terrain {args.terrain!r}: a list of families needs a protocol of families "
+                       f"(--protocol terrain); {args.protocol} runs one terrain")
     if args.perception is None:
         return protocol, protocol.world
     perception = args.perception

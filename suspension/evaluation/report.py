@@ -182,6 +182,11 @@ def floor_note(floor_deg: float | None, protocol: Protocol | None) -> list[str]:
     """What the floor column means when the worlds are drawn (a reference, not each world's bound)."""
     if floor_deg is None or protocol is None or not protocol.randomised:
         return []
+    if protocol.terrains is not None:
+        return [
+            "floor deg: of the base scenario's square, sharp step, a reference only: the worlds are other terrains "
+            "(each world's own floor is behind the by-family table's gap)"
+        ]
     return [
         "floor deg: of the base scenario's square, sharp step (the reference of this run; each world's face is "
         "yawed or rounded, which the floor does not model)"
@@ -229,6 +234,7 @@ def format_table(
     lines = ["  ".join(c.ljust(w) for c, w in zip(header, widths, strict=True)).rstrip()]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    lines += _family_block(results, protocol, markdown=False)
     return "\n".join([*lines, "", *_captions(results, scenario, floor_deg, protocol, markdown=False)])
 
 
@@ -244,7 +250,17 @@ def format_markdown(
     header, rows = table_rows(results, floor_deg, wide=wide)
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
+    lines += _family_block(results, protocol, markdown=True)
     return "\n".join([*lines, "", *_captions(results, scenario, floor_deg, protocol, markdown=True)])
+
+
+def _family_block(results: Sequence[ControllerResult], protocol: Protocol | None, *, markdown: bool) -> list[str]:
+    """The by-family table under a protocol that draws terrain families (nothing otherwise)."""
+    if protocol is None or protocol.terrains is None:
+        return []
+    from suspension.evaluation.families import family_lines
+
+    return family_lines(results, protocol, markdown=markdown)
 
 
 def _captions(
@@ -289,6 +305,9 @@ def to_json_document(
         if protocol is not None and drawn:
             w = protocol.world(scenario, e.seed)
             out["world"] = {k: getattr(w, k) for k in (*drawn, "perception")}
+            if protocol.terrains is not None:
+                out["world"]["step_height"] = w.step_height
+                out["world"]["terrain_params"] = {k: v for k, v in w.terrain_params}
         return out
 
     doc = {
@@ -299,6 +318,7 @@ def to_json_document(
         "metrics": METRICS,
         "summary_over": "summary: outcome rates over every episode, every other metric over crossing episodes only",
         "statistics": statistics(results),
+        **({"families": _families_json(results, protocol)} if protocol is not None and protocol.terrains else {}),
         "controllers": {
             r.controller: {
                 "outcomes": r.outcomes,
@@ -309,6 +329,12 @@ def to_json_document(
         },
     }
     return dict(_clean(doc))
+
+
+def _families_json(results: Sequence[ControllerResult], protocol: Protocol) -> dict[str, Any]:
+    from suspension.evaluation.families import family_summary
+
+    return family_summary(results, protocol)
 
 
 def format_json(

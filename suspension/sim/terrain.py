@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from suspension.settings import check_range
+from suspension.settings import check_choice, check_range
 from suspension.types import Array
 
 STEP_HEIGHT_RANGE = (0.0, 0.45)
@@ -41,6 +41,10 @@ FINISH_MARGIN = 0.05
 """How far past the last face every wheel centre must be to count as across, m."""
 WHEELBASE = 1.36
 """Front to rear axle at rest, m (for sizing terrain beyond the last face)."""
+SIDES = ("left", "right")
+"""The rover's sides (left: y > 0)."""
+WHEEL_TRACK_HALF = 0.34
+"""Lateral offset of the wheel centres from the centre line, m (sizes features under one side's wheels)."""
 
 
 @dataclass(frozen=True)
@@ -251,7 +255,7 @@ class StepTerrain(_OneFace):
 
 @dataclass(frozen=True)
 class AsymmetricStepTerrain(_OneFace):
-    """A step under the left wheels only: it rolls the chassis rather than pitching it."""
+    """A step under the left or the right wheels only: it rolls the chassis rather than pitching it."""
 
     height: float = 0.2
     """Step height, m."""
@@ -259,25 +263,34 @@ class AsymmetricStepTerrain(_OneFace):
     approach: float = 3.0
     """Distance from the front wheel axle at rest to the face, m."""
 
+    side: str = "left"
+    """Which wheels climb it: ``left`` (the half of the path at y >= 0) or ``right`` (y <= 0)."""
+
     name = "asymmetric-step"
 
     def __post_init__(self) -> None:
         check_range("step height", self.height, *STEP_HEIGHT_RANGE, unit="m")
         check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
+        check_choice("asymmetric step side", self.side, SIDES)
+
+    def _span(self) -> tuple[float, float]:
+        return (0.0, 1.5) if self.side == "left" else (-1.5, 0.0)
 
     def faces(self, front_axle_x: float) -> tuple[Face, ...]:
         """The face under the left wheels."""
         return (Face(x=front_axle_x + self.approach, height=self.height),) if self.height > 0 else ()
 
     def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
-        """A box from the centre line out to the left, long enough for the whole rover."""
+        """A box from the centre line out to its side, long enough for the whole rover."""
+        y0, y1 = self._span()
         for face in self.faces(front_axle_x):
-            _box(spec, "step", face.x, face.x + 12.0, 0.0, 1.5, face.height)
+            _box(spec, "step", face.x, face.x + 12.0, y0, y1, face.height)
 
     def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
-        """The step's top under the left half of the path (y >= 0), the ground elsewhere (m)."""
+        """The step's top under its half of the path, the ground elsewhere (m)."""
         x = _as_x(x)
-        if not self.faces(front_axle_x) or not 0.0 <= y <= 1.5:
+        y0, y1 = self._span()
+        if not self.faces(front_axle_x) or not y0 <= y <= y1:
             return np.zeros_like(x)
         face = self.faces(front_axle_x)[0]
         return _box_height(x, face.x, face.x + 12.0, face.height)
@@ -497,3 +510,413 @@ class RoughTerrain(_FlatStart):
 def _rough_elevation(terrain: RoughTerrain) -> Array:
     """A rough terrain's heightfield, computed once per terrain value (the map lookups reuse it)."""
     return terrain.elevation()
+
+
+@dataclass(frozen=True)
+class FlatTerrain(_FlatStart):
+    """Flat ground: the zero case (no face, nothing to climb; the course is ``approach + length``)."""
+
+    approach: float = 3.0
+    """Distance from the front wheel axle at rest to the start of the scored course, m."""
+
+    length: float = 3.0
+    """Length of the scored course, m."""
+
+    name = "flat"
+
+    def __post_init__(self) -> None:
+        check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
+        check_range("flat course length", self.length, 0.5, 50.0, unit="m")
+
+    def faces(self, front_axle_x: float) -> tuple[Face, ...]:
+        """None."""
+        return ()
+
+    def finish_x(self, front_axle_x: float) -> float:
+        """The end of the course."""
+        return front_axle_x + self.approach + self.length
+
+    def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
+        """Nothing: the scene's ground plane is the terrain."""
+
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """Zero everywhere."""
+        return np.zeros_like(_as_x(x))
+
+
+DITCH_WIDTH_RANGE = (0.05, 1.2)
+"""Allowed width of a ditch, m."""
+
+
+@dataclass(frozen=True)
+class DitchTerrain(_OneFace):
+    """A ditch across the path: the rover drives on a platform ``depth`` high with a gap ``width`` wide in it.
+
+    The ground plane is the ditch's floor, so the rover starts on the platform
+    (like a drop) and the terrain has two faces: the near edge (a drop of
+    ``depth``) and the far wall (a step up of ``depth``). A wheel of radius
+    ``r`` whose centre crosses a gap of width ``w`` touches both edges while
+    ``w < 2 r``; its lowest point then dips ``r - sqrt(r^2 - w^2/4)`` below the
+    edges, so it reaches the floor only if that dip exceeds the depth:
+
+        bridged  <=>  w < 2 sqrt(2 r d - d^2)  (d < r),   w < 2 r  (d >= r).
+
+    With the rover's 0.15 m wheels a ditch narrower than 0.3 m is bridged by
+    every wheel whatever its depth (the centre dips at most 15 cm); a wider one
+    drops each wheel to the floor, from where it climbs out a step of ``depth``
+    against the far wall. Wheels of one side are 0.68 m apart, so a ditch up to
+    0.6 m wide never holds two wheels of a side at once.
+    """
+
+    width: float = 0.4
+    """Width of the gap along the path, m."""
+
+    depth: float = 0.2
+    """Depth of the ditch (the platform's height), m."""
+
+    approach: float = 3.0
+    """Distance from the front wheel axle at rest to the near edge, m."""
+
+    name = "ditch"
+
+    def __post_init__(self) -> None:
+        check_range("ditch width", self.width, *DITCH_WIDTH_RANGE, unit="m")
+        check_range("ditch depth", self.depth, 0.01, STEP_HEIGHT_RANGE[1], unit="m")
+        check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
+
+    @property
+    def start_height(self) -> float:
+        """The platform's height."""
+        return self.depth
+
+    def bridged(self, radius: float = 0.15) -> bool:
+        """Whether a wheel of ``radius`` crosses the gap without reaching its floor (the class docstring)."""
+        d, r = self.depth, radius
+        span = 2.0 * math.sqrt(2.0 * r * d - d * d) if d < r else 2.0 * r
+        return self.width < span
+
+    def faces(self, front_axle_x: float) -> tuple[Face, ...]:
+        """The near edge (a drop) and the far wall (a step up)."""
+        edge = front_axle_x + self.approach
+        return (Face(x=edge, height=-self.depth), Face(x=edge + self.width, height=self.depth))
+
+    def finish_x(self, front_axle_x: float) -> float:
+        """Just past the far wall."""
+        return front_axle_x + self.approach + self.width + FINISH_MARGIN
+
+    def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
+        """The platform before the gap and after it."""
+        edge = front_axle_x + self.approach
+        _box(spec, "platform", -5.0, edge, -1.5, 1.5, self.depth)
+        _box(spec, "platform_far", edge + self.width, edge + self.width + 12.0, -1.5, 1.5, self.depth)
+
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """The platform's top, the floor (0) in the gap (m)."""
+        x = _as_x(x)
+        if abs(y) > 1.5:
+            return np.zeros_like(x)
+        edge = front_axle_x + self.approach
+        return _box_height(x, -5.0, edge, self.depth) + _box_height(
+            x, edge + self.width, edge + self.width + 12.0, self.depth
+        ) * (x > edge + self.width)
+
+
+HFIELD_HALF_WIDTH = 1.0
+"""Half-width of a heightfield terrain across the path, m (the rover's wheels reach 0.34 + 0.065 m)."""
+
+
+class _Heightfield(_FlatStart):
+    """A terrain sampled from a surface ``z(x, y) >= 0`` onto a MuJoCo heightfield.
+
+    The patch spans ``[x0 - lead, x0 + extent]`` (``x0`` = ``approach`` ahead of
+    the front axle) and ``|y| <= HFIELD_HALF_WIDTH``, sampled every
+    ``resolution`` m; MuJoCo's heightfield is the triangulation of the samples,
+    so :meth:`ground_height` interpolates the same samples (bilinearly: within a
+    few mm of the triangles where the surface curves, exact where it is planar)
+    rather than reading the analytic surface. Outside the patch is the ground
+    plane. Subclasses give the surface in course coordinates ``u = x - x0``.
+    """
+
+    approach: float
+    name: str
+    lead = 0.5
+    """Flat ground sampled before the feature, m."""
+    resolution = 0.04
+    """Sample spacing along x and y, m (a wheel-sized feature spans several samples; prisms per contact stay few)."""
+
+    def extent(self) -> float:
+        """Length of the patch past ``x0``, m."""
+        raise NotImplementedError
+
+    def surface(self, u: Array, y: Array) -> Array:
+        """The surface height at course coordinate ``u`` and lateral ``y`` (broadcast), m, at least 0."""
+        raise NotImplementedError
+
+    def grid(self) -> tuple[Array, Array, Array]:
+        """The samples: course coordinates ``u`` (columns), ``y`` (rows) and heights ``z`` (rows x columns)."""
+        return _hfield_grid(self)
+
+    def faces(self, front_axle_x: float) -> tuple[Face, ...]:
+        """No vertical faces: a heightfield is climbed along its surface (the observation reads 'no obstacle')."""
+        return ()
+
+    def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
+        """A heightfield asset and its geom over the patch."""
+        u, _, z = self.grid()
+        top = max(float(z.max()), 1e-3)
+        hf = spec.add_hfield()
+        hf.name = self.name
+        hf.nrow, hf.ncol = z.shape
+        hf.size = [(u[-1] - u[0]) / 2, HFIELD_HALF_WIDTH, top, 0.01]
+        hf.userdata = (z / top).ravel().tolist()
+        spec.worldbody.add_geom(
+            default=spec.find_default("terrain"),
+            name=self.name,
+            type=mujoco.mjtGeom.mjGEOM_HFIELD,
+            hfieldname=self.name,
+            pos=[front_axle_x + self.approach + (u[0] + u[-1]) / 2, 0.0, 0.0],
+        )
+
+    def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
+        """The sampled surface, bilinear between samples, 0 off the patch (m)."""
+        x = _as_x(x)
+        u, ys, z = self.grid()
+        if abs(y) > HFIELD_HALF_WIDTH:
+            return np.zeros_like(x)
+        uu = x - (front_axle_x + self.approach)
+        fx = np.clip((uu - u[0]) / (u[-1] - u[0]) * (len(u) - 1), 0.0, len(u) - 1.0)
+        fy = (y - ys[0]) / (ys[-1] - ys[0]) * (len(ys) - 1)
+        i0 = np.minimum(np.floor(fx).astype(int), len(u) - 2)
+        j0 = min(int(fy), len(ys) - 2)
+        ax, ay = fx - i0, fy - j0
+        row = (1.0 - ay) * z[j0] + ay * z[j0 + 1]
+        out = (1.0 - ax) * row[i0] + ax * row[i0 + 1]
+        return np.where((uu >= u[0]) & (uu <= u[-1]), out, 0.0)
+
+
+@functools.lru_cache(maxsize=32)
+def _hfield_grid(terrain: _Heightfield) -> tuple[Array, Array, Array]:
+    res = terrain.resolution
+    nx = round((terrain.lead + terrain.extent()) / res) + 1
+    ny = round(2.0 * HFIELD_HALF_WIDTH / res) + 1
+    u = np.linspace(-terrain.lead, terrain.extent(), nx)
+    y = np.linspace(-HFIELD_HALF_WIDTH, HFIELD_HALF_WIDTH, ny)
+    z = np.maximum(terrain.surface(u[None, :], y[:, None]), 0.0)
+    for a in (u, y, z):
+        a.setflags(write=False)
+    return u, y, z
+
+
+SLOPE_RANGE = (0.0, 25.0)
+"""Allowed ramp angle, deg."""
+CROSS_SLOPE_RANGE = (-15.0, 15.0)
+"""Allowed cross-slope, deg (positive: the left side higher)."""
+
+
+@dataclass(frozen=True)
+class SlopeTerrain(_Heightfield):
+    """A ramp up to a plateau, tilted across the path.
+
+    With ``u`` the distance past the ramp's foot, ``a`` the ramp angle, ``c``
+    the cross-slope and ``L`` the ramp's length,
+
+        z(u, y) = tan(a) clamp(u, 0, L) + tan(c) (y + sgn(c) W) b(u),   b(u) = clamp(u / L, 0, 1),
+
+    so the ramp rises ``L tan(a)`` and the plateau beyond it keeps the cross
+    tilt; the tilt grows in along the ramp (a twisted surface, no step), about
+    the patch's lower edge ``y = -sgn(c) W`` (``W`` = :data:`HFIELD_HALF_WIDTH`)
+    so that no point lies below the ground plane. The rover's tracks then differ
+    by ``2 * 0.34 tan(c)`` m in height on the plateau: 12 cm at 10 deg.
+    """
+
+    angle_deg: float = 10.0
+    """Ramp angle, deg."""
+    cross_deg: float = 0.0
+    """Cross-slope, deg (positive: the left side higher)."""
+    length: float = 2.0
+    """Length of the ramp along the path, m."""
+    approach: float = 3.0
+    """Distance from the front wheel axle at rest to the ramp's foot, m."""
+
+    name = "slope"
+
+    def __post_init__(self) -> None:
+        check_range("slope", self.angle_deg, *SLOPE_RANGE, unit="deg")
+        check_range("cross-slope", self.cross_deg, *CROSS_SLOPE_RANGE, unit="deg")
+        check_range("ramp length", self.length, 0.5, 10.0, unit="m")
+        check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
+
+    def extent(self) -> float:
+        """The ramp and a plateau long enough for the whole rover."""
+        return self.length + WHEELBASE + 3.0
+
+    def surface(self, u: Array, y: Array) -> Array:
+        """The class docstring's ``z(u, y)``."""
+        t = math.tan(math.radians(self.cross_deg))
+        b = np.clip(u / self.length, 0.0, 1.0)
+        low = -math.copysign(HFIELD_HALF_WIDTH, self.cross_deg) if self.cross_deg else 0.0
+        return np.clip(u, 0.0, self.length) * math.tan(math.radians(self.angle_deg)) + t * (y - low) * b
+
+    def finish_x(self, front_axle_x: float) -> float:
+        """Every wheel on the plateau."""
+        return front_axle_x + self.approach + self.length + FINISH_MARGIN
+
+
+ISO_8608_CLASSES: dict[str, tuple[float, float]] = {
+    "A": (0.0, 32e-6),
+    "B": (32e-6, 128e-6),
+    "C": (128e-6, 512e-6),
+    "D": (512e-6, 2048e-6),
+}
+"""ISO 8608 road classes: the range of the displacement PSD at ``n0 = 0.1`` cycles/m, ``Gd(n0)``, m^3."""
+ISO_N0 = 0.1
+"""ISO 8608's reference spatial frequency, cycles/m."""
+ISO_BAND = (0.05, 2.83)
+"""Spatial frequencies the road profile is built from, cycles/m: 20 m waves (longer ones only tilt a course of a few
+metres) up to ISO 8608's upper limit 2.83 (0.35 m waves, about the wheel's diameter: a wheel bridges shorter ones)."""
+
+
+@dataclass(frozen=True)
+class RoadTerrain(_Heightfield):
+    """A random road profile by ISO 8608, one realisation per side.
+
+    ISO 8608 gives a road's displacement power spectral density over spatial
+    frequency ``n`` (cycles/m) as
+
+        Gd(n) = Gd(n0) (n / n0)^-2,   n0 = 0.1 cycles/m,
+
+    and classes it by ``Gd(n0)``: A below 32, B 32-128, C 128-512, D 512-2048
+    (10^-6 m^3; :data:`ISO_8608_CLASSES`). Each side's profile is the harmonic
+    superposition of ``K`` bands of width ``dn`` over :data:`ISO_BAND`,
+
+        z(u) = sum_k sqrt(2 Gd(n_k) dn) cos(2 pi n_k u + phi_k),   phi_k ~ U[0, 2 pi),
+
+    whose variance is ``sum Gd(n_k) dn`` (the PSD's integral over the band: an RMS of
+    about 1.4 cm at the top of class D, 3.5 mm at the top of class A). The left
+    and right tracks (y = +/-0.34 m) get independent phases; across the path
+    the surface is linear between them and constant outside. The patch fades in
+    and out over its first and last 0.5 m (no edge to climb) and is lifted by
+    its lowest point so that it lies on or above the ground plane.
+    """
+
+    gd_n0: float = 64e-6
+    """The PSD at n0, ``Gd(n0)``, m^3 (class B's geometric middle by default)."""
+    length: float = 6.0
+    """Length of the rough patch, m."""
+    approach: float = 1.0
+    """Distance from the front wheel axle at rest to the start of the patch, m."""
+    seed: int = 0
+    """Seed of the phases."""
+
+    name = "rough"
+    bands = 200
+    """Harmonic bands ``K`` over the band of frequencies."""
+
+    def __post_init__(self) -> None:
+        check_range("Gd(n0)", self.gd_n0, 0.0, ISO_8608_CLASSES["D"][1], unit="m^3")
+        check_range("rough patch length", self.length, 1.0, 50.0, unit="m")
+        check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
+        check_range("terrain seed", self.seed, 0, 2**31 - 1)
+
+    @property
+    def iso_class(self) -> str:
+        """The ISO 8608 class of ``gd_n0``."""
+        return next(k for k, (lo, hi) in ISO_8608_CLASSES.items() if self.gd_n0 < hi or k == "D")
+
+    def extent(self) -> float:
+        """The patch."""
+        return self.length
+
+    def profiles(self, u: Array) -> tuple[Array, Array]:
+        """The left and right tracks' profiles at ``u`` before fading and lifting, m."""
+        rng = np.random.default_rng(self.seed)
+        lo, hi = ISO_BAND
+        dn = (hi - lo) / self.bands
+        n = lo + dn * (np.arange(self.bands) + 0.5)
+        amp = np.sqrt(2.0 * self.gd_n0 * (n / ISO_N0) ** -2.0 * dn)
+        phases = rng.uniform(0.0, 2.0 * math.pi, size=(2, self.bands))
+        arg = 2.0 * math.pi * n[:, None] * np.ravel(u)[None, :]
+        left = amp @ np.cos(arg + phases[0][:, None])
+        right = amp @ np.cos(arg + phases[1][:, None])
+        return left.reshape(np.shape(u)), right.reshape(np.shape(u))
+
+    def surface(self, u: Array, y: Array) -> Array:
+        """The tracks' profiles, linear across between them, faded and lifted (class docstring)."""
+        uu = np.ravel(u)
+        left, right = self.profiles(uu)
+        fade = np.clip(np.minimum(uu, self.length - uu) / 0.5, 0.0, 1.0)
+        low = min(float(left.min()), float(right.min()))
+        left, right = (left - low) * fade, (right - low) * fade
+        w = np.clip((np.asarray(y) + WHEEL_TRACK_HALF) / (2.0 * WHEEL_TRACK_HALF), 0.0, 1.0)
+        return np.asarray(w * left[None, :] + (1.0 - w) * right[None, :])
+
+    def finish_x(self, front_axle_x: float) -> float:
+        """The end of the patch."""
+        return front_axle_x + self.approach + self.length
+
+
+@dataclass(frozen=True)
+class Rock:
+    """One rock: a smooth dome ``h cos^2(pi rho / 2)`` over the ellipse ``rho < 1`` of its length and width."""
+
+    u: float
+    """Centre's distance past the course start, m."""
+    y: float
+    """Centre's lateral position, m (+ left)."""
+    height: float
+    """Height, m."""
+    length: float
+    """Extent along the path, m."""
+    width: float
+    """Extent across the path, m."""
+
+
+ROCK_HEIGHT_RANGE = (0.0, 0.3)
+"""Allowed rock height, m."""
+
+
+@dataclass(frozen=True)
+class RocksTerrain(_Heightfield):
+    """Discrete rocks on flat ground, each under the left wheels, the right ones, or across both.
+
+    A rock is the dome of :class:`Rock`; the surface is the highest rock at each
+    point. Rocks are given explicitly (the terrain protocol draws them), in
+    course coordinates.
+    """
+
+    rocks: tuple[Rock, ...] = (Rock(0.5, WHEEL_TRACK_HALF, 0.1, 0.35, 0.35),)
+    """The rocks."""
+    approach: float = 3.0
+    """Distance from the front wheel axle at rest to the course start, m."""
+
+    name = "rocks"
+    resolution = 0.03
+
+    def __post_init__(self) -> None:
+        check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
+        if not self.rocks:
+            from suspension.settings import SettingsError
+
+            raise SettingsError("rocks terrain needs at least one rock")
+        for r in self.rocks:
+            check_range("rock height", r.height, *ROCK_HEIGHT_RANGE, unit="m")
+            check_range("rock length", r.length, 0.1, 1.5, unit="m")
+            check_range("rock width", r.width, 0.1, 2.0, unit="m")
+            check_range("rock position", r.u, 0.0, 30.0, unit="m")
+            check_range("rock lateral position", r.y, -HFIELD_HALF_WIDTH, HFIELD_HALF_WIDTH, unit="m")
+
+    def extent(self) -> float:
+        """Past the last rock by a wheelbase and a margin."""
+        return max(r.u + r.length / 2 for r in self.rocks) + WHEELBASE + 1.0
+
+    def surface(self, u: Array, y: Array) -> Array:
+        """The highest dome at each point."""
+        z = np.zeros(np.broadcast_shapes(np.shape(u), np.shape(y)))
+        for r in self.rocks:
+            rho = np.hypot((u - r.u) / (r.length / 2), (y - r.y) / (r.width / 2))
+            z = np.maximum(z, np.where(rho < 1.0, r.height * np.cos(0.5 * math.pi * np.minimum(rho, 1.0)) ** 2, 0.0))
+        return z
+
+    def finish_x(self, front_axle_x: float) -> float:
+        """Every wheel past the last rock."""
+        return front_axle_x + self.approach + max(r.u + r.length / 2 for r in self.rocks) + FINISH_MARGIN

@@ -27,6 +27,15 @@ randomised, so switching one range off leaves the others' draws as they were.
 Face yaw and edge rounding shape a step terrain only (other terrains keep the
 base's); a drawn edge radius larger than the step is cut to the step height.
 
+**Terrain families.** A protocol with ``terrains`` (``terrain``) also gives
+each episode a terrain family, the families in turn (``terrains[seed mod n]``,
+so any ``n`` consecutive seeds cover every family once and 20 n seeds give 20
+worlds each), and draws the family's parameters from the ranges stated in
+:mod:`suspension.task.terrains` with a generator of its own,
+``SeedSequence([seed, TERRAIN_STREAM])``: the twelve world draws above are the
+field protocol's whatever the terrain. A drawn step gets the field's face yaw
+and edge; every other family a square, sharp one (its terrain has none).
+
 **The field ranges and why** (``protocols/field.yaml`` repeats them; figures
 marked (mem) are from the project's shared reference notes, which could not
 check them against a source, or are assumptions of this module):
@@ -79,10 +88,13 @@ from suspension.sim.scene import PAYLOAD_RANGE, PAYLOAD_X_RANGE, SERVO_GAIN_SCAL
 from suspension.sim.terrain import APPROACH_RANGE, EDGE_RADIUS_RANGE, FACE_YAW_RANGE
 from suspension.task.perception import PRESETS as PERCEPTION_PRESETS
 from suspension.task.scenario import Scenario
+from suspension.task.terrains import FAMILIES, draw_family
 from suspension.task.terrains import get as terrain_entry
 
 WORLD_STREAM = 0x776F726C
 """The world generator's stream constant (ASCII ``worl``): ``SeedSequence([seed, WORLD_STREAM])``."""
+TERRAIN_STREAM = 0x74657272
+"""The terrain family's parameters' stream constant (ASCII ``terr``): ``SeedSequence([seed, TERRAIN_STREAM])``."""
 
 RANGES: dict[str, tuple[tuple[float, float], str]] = {
     "friction": (FRICTION_RANGE, ""),
@@ -184,6 +196,9 @@ class Protocol:
     """Multiplier on a link servo's P/I/D gains, drawn for each of the four links independently."""
     imu_mount_deg: Range | None = None
     """IMU mount misalignment, deg, drawn for pitch and for roll independently."""
+    terrains: tuple[str, ...] | None = None
+    """Terrain families the episodes cycle through (:data:`suspension.task.terrains.FAMILIES`), each world's
+    parameters drawn from the family's ranges; ``None`` keeps the base scenario's terrain."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -198,13 +213,38 @@ class Protocol:
                 if value is not None:
                     # YAML gives [low, high] lists: keep them as validated Ranges (frozen, so set through object).
                     object.__setattr__(self, key, Range.parse(key, value))
+            if self.terrains is not None:
+                if isinstance(self.terrains, str) or not isinstance(self.terrains, list | tuple) or not self.terrains:
+                    raise SettingsError(f"terrains={self.terrains!r} must be a non-empty list of terrain families")
+                for name in self.terrains:
+                    check_choice("terrain family", name, FAMILIES)
+                if len(set(self.terrains)) != len(self.terrains):
+                    raise SettingsError(f"terrains={list(self.terrains)!r} names a family twice")
+                object.__setattr__(self, "terrains", tuple(self.terrains))
         except SettingsError as e:
             raise SettingsError(f"{where}: {e}") from None
 
     @property
     def randomised(self) -> tuple[str, ...]:
-        """The keys this protocol draws (in :data:`RANGES` order)."""
-        return tuple(k for k in RANGES if getattr(self, k) is not None)
+        """The keys this protocol draws (in :data:`RANGES` order; ``terrain`` last when it draws terrain families)."""
+        keys = tuple(k for k in RANGES if getattr(self, k) is not None)
+        return (*keys, "terrain") if self.terrains is not None else keys
+
+    def restricted(self, families: tuple[str, ...]) -> Protocol:
+        """This protocol drawing only ``families`` (in its own order), e.g. for ``--terrain step,ditch``.
+
+        Raises:
+            SettingsError: If the protocol draws no terrain families, or one of ``families`` is not among them.
+        """
+        if self.terrains is None:
+            raise SettingsError(f"protocol {self.name} draws no terrain families: --terrain needs --protocol terrain")
+        for name in families:
+            check_choice(f"terrain family of protocol {self.name}", name, self.terrains)
+        return dataclasses.replace(self, terrains=tuple(n for n in self.terrains if n in families))
+
+    def family(self, seed: int) -> str | None:
+        """The terrain family of episode ``seed``: the families in turn (``seed`` modulo their count), or None."""
+        return None if self.terrains is None else self.terrains[int(seed) % len(self.terrains)]
 
     def world(self, base: Scenario, seed: int) -> Scenario:
         """The world of episode ``seed``: ``base`` with each randomised field drawn (module docstring).
@@ -231,11 +271,18 @@ class Protocol:
             change["payload_x"] = self.payload_x.at(u[2])
         if self.approach is not None:
             change["approach"] = self.approach.at(u[3])
-        if terrain_entry(base.terrain).shapes_face and base.step_height > 0.0:
+        terrain, height = base.terrain, base.step_height
+        family = self.family(seed)
+        if family is not None:
+            rng = np.random.default_rng(np.random.SeedSequence([int(seed), TERRAIN_STREAM]))
+            height, params = draw_family(family, rng)
+            terrain = family
+            change.update(terrain=family, step_height=height, terrain_params=params, face_yaw_deg=0.0, edge_radius=0.0)
+        if terrain_entry(terrain).shapes_face and height > 0.0:
             if self.face_yaw_deg is not None:
                 change["face_yaw_deg"] = self.face_yaw_deg.at(u[4])
             if self.edge_radius is not None:
-                change["edge_radius"] = min(self.edge_radius.at(u[5]), base.step_height)
+                change["edge_radius"] = min(self.edge_radius.at(u[5]), height)
         if self.servo_gain_scale is not None:
             r = self.servo_gain_scale
             change["servo_gain_scale"] = (r.at(u[6]), r.at(u[7]), r.at(u[8]), r.at(u[9]))
@@ -249,6 +296,8 @@ class Protocol:
         for key in RANGES:
             r = getattr(self, key)
             out[key] = None if r is None else [r.low, r.high]
+        if self.terrains is not None:
+            out["terrains"] = list(self.terrains)
         return out
 
     def lines(self) -> list[str]:
@@ -271,6 +320,8 @@ class Protocol:
             parts.append(f"servo gains x{self.servo_gain_scale.text()} per link")
         if self.imu_mount_deg is not None:
             parts.append(f"imu mount {self.imu_mount_deg.text()} deg pitch and roll")
+        if self.terrains is not None:
+            parts.append(f"terrain families {', '.join(self.terrains)} in turn (ranges: suspension.task.terrains)")
         drawn = ", ".join(parts) + " (uniform, drawn per episode seed)" if parts else "nothing drawn"
         return [f"protocol {self.name}: {drawn}; terrain perception {self.perception}"]
 

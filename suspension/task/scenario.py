@@ -94,6 +94,9 @@ class Scenario:
     """The IMU mount's (pitch, roll) misalignment, deg: readings are rotated by it before the noise."""
     faults: tuple[Fault, ...] = ()
     """Faults injected into the closed loop (:mod:`suspension.task.faults`); none by default."""
+    terrain_params: tuple[tuple[str, Any], ...] = ()
+    """A terrain family's drawn parameters beyond the step height, ``(name, value)`` pairs sorted by name (the
+    terrain protocol draws them, :data:`suspension.task.terrains.FAMILIES`); empty: the terrain's defaults."""
 
     def __post_init__(self) -> None:
         terrain_entry(self.terrain)
@@ -130,6 +133,10 @@ class Scenario:
         check_range("imu mount roll", self.imu_mount_deg[1], *IMU_MOUNT_RANGE, unit="deg")
         # Validates friction and spring rate with the plant's own ranges.
         self.plant()
+        if self.terrain_params:
+            # A JSON scenario gives them as lists: make them hashable tuples, then let the terrain check them.
+            object.__setattr__(self, "terrain_params", tuple((str(k), _frozen(v)) for k, v in self.terrain_params))
+            self.build_terrain()
         if self.faults:
             self._check_faults()
 
@@ -183,6 +190,11 @@ class Scenario:
         out["physics"] = to_dict(self.plant())
         out["time_limit"] = self.limit()
         return out
+
+
+def _frozen(v: Any) -> Any:
+    """Lists (from JSON) as tuples, recursively, so that the scenario stays hashable."""
+    return tuple(_frozen(x) for x in v) if isinstance(v, list | tuple) else v
 
 
 WORLD_FIELDS = ("payload_x", "face_yaw_deg", "edge_radius", "servo_gain_scale", "imu_mount_deg")

@@ -1,0 +1,180 @@
+"""The terrain families: their draws stay in their stated ranges, each builds the ground its map says, the terrain
+protocol cycles through them on the field's world, and the CLI restricts and reports them."""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from suspension.evaluation.cli import main
+from suspension.settings import SettingsError
+from suspension.sim.rover import RoverSim
+from suspension.sim.scene import front_axle_x
+from suspension.sim.terrain import ISO_BAND, ISO_N0, DitchTerrain, RoadTerrain
+from suspension.task import terrains
+from suspension.task.protocol import load
+from suspension.task.scenario import Scenario
+
+TERRAIN = load("terrain")
+FIELD = load("field")
+SEEDS = range(0, 9 * 30)  # 30 worlds of each family
+
+
+def worlds():
+    return [TERRAIN.world(Scenario(), s) for s in SEEDS]
+
+
+@pytest.fixture(scope="module")
+def drawn():
+    return worlds()
+
+
+def test_the_protocol_cycles_through_every_family(drawn):
+    assert TERRAIN.terrains == tuple(terrains.FAMILIES)
+    assert [w.terrain for w in drawn[:9]] == list(terrains.FAMILIES)
+    assert {w.terrain for w in drawn[40:64]} == set(terrains.FAMILIES)  # README's 24 worlds from seed 40
+    for name in terrains.FAMILIES:
+        assert sum(w.terrain == name for w in drawn) == 30
+
+
+def _params(w):
+    return dict(w.terrain_params)
+
+
+def test_each_familys_draws_stay_in_their_stated_ranges(drawn):
+    by = {}
+    for w in drawn:
+        by.setdefault(w.terrain, []).append(w)
+    for w in by["flat"]:
+        assert w.step_height == 0.0 and w.terrain_params == ()
+    for w in by["step"] + by["drop"]:
+        assert 0.20 <= w.step_height <= 0.35
+    for w in by["step"]:
+        assert -10.0 <= w.face_yaw_deg <= 10.0 and 0.0 <= w.edge_radius <= 0.05
+    assert {_params(w)["side"] for w in by["asymmetric-step"]} == {"left", "right"}
+    for w in by["asymmetric-step"]:
+        assert 0.10 <= w.step_height <= 0.25
+    for w in by["ditch"]:
+        assert 0.10 <= w.step_height <= 0.30 and 0.2 <= _params(w)["width"] <= 0.6
+    bridged = [w.build_terrain().bridged() for w in by["ditch"]]
+    assert any(bridged) and not all(bridged)  # the range holds ditches a wheel bridges and ditches it falls into
+    for w in by["steps"]:
+        assert 0.10 <= w.step_height <= 0.25 and 2 <= _params(w)["count"] <= 4
+        faces = w.build_terrain().faces(front_axle_x())
+        assert len(faces) == _params(w)["count"] and all(abs(f.height) <= w.step_height + 1e-12 for f in faces)
+    for w in by["slope"]:
+        p = _params(w)
+        assert 5.0 <= p["angle_deg"] <= 20.0 and -10.0 <= p["cross_deg"] <= 10.0 and 1.5 <= p["length"] <= 3.0
+    classes = {w.build_terrain().iso_class for w in by["rough"]}
+    assert classes == {"A", "B", "C", "D"}
+    for w in by["rough"]:
+        assert 8e-6 <= _params(w)["gd_n0"] <= 2048e-6
+    for w in by["rocks"]:
+        rocks = _params(w)["rocks"]
+        assert 2 <= len(rocks) <= 5
+        for _u, y, h, length, width in rocks:
+            assert 0.05 <= h <= 0.20 and 0.25 <= length <= 0.50
+            assert (abs(abs(y) - 0.34) <= 0.05 and 0.25 <= width <= 0.45) or (abs(y) <= 0.1 and 1.0 <= width <= 1.4)
+        gaps = np.diff([r[0] for r in rocks])
+        assert np.all((gaps >= 1.0) & (gaps <= 2.0))
+
+
+def test_the_terrain_protocol_keeps_the_field_protocols_world_draws(drawn):
+    for seed in (0, 1, 5, 17):
+        f, t = FIELD.world(Scenario(), seed), drawn[seed]
+        for key in ("friction", "payload_kg", "payload_x", "approach", "servo_gain_scale", "imu_mount_deg"):
+            assert getattr(f, key) == getattr(t, key)
+        assert t.perception == f.perception == "lidar"
+    assert FIELD.world(Scenario(), 3).terrain == "step" and FIELD.world(Scenario(), 3).terrain_params == ()
+    assert TERRAIN.world(Scenario(), 123) == TERRAIN.world(Scenario(), 123)  # a value of the seed alone
+
+
+@pytest.mark.parametrize("family", list(terrains.FAMILIES))
+def test_each_family_builds_the_ground_its_map_gives(family):
+    """MuJoCo's own rays, cast down on the built model, meet the ground where ``ground_height`` says."""
+    w = TERRAIN.world(Scenario(), list(terrains.FAMILIES).index(family) + 9)
+    terrain = w.build_terrain()
+    sim = RoverSim(terrain, actuation="passive")
+    fx = front_axle_x()
+    xs = np.linspace(fx + 0.3, terrain.finish_x(fx), 150)
+    errors = []
+    # Off the heightfields' sample rows (y = 0 is one): a ray along a triangle's edge can slip through it.
+    for y in (-0.34, 0.01, 0.34):
+        for x, z in zip(xs, terrain.ground_height(xs, y, fx), strict=True):
+            hit = np.zeros(1, dtype=np.int32)
+            d = mujoco.mj_ray(sim.model, sim.data, np.array([x, y, 3.0]), np.array([0.0, 0.0, -1.0]),
+                              np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8), 1, -1, hit)
+            errors.append(abs(3.0 - d - z))
+    # Boxes are exact; a heightfield's triangles differ from the bilinear map by at most a few mm where it curves.
+    assert np.percentile(errors, 99) < 3e-3, family
+    assert max(errors) < 0.02 or family in ("ditch", "drop", "step", "steps", "asymmetric-step"), family
+
+
+def test_a_ditch_is_bridged_below_the_wheel_span():
+    assert DitchTerrain(width=0.2, depth=0.3).bridged() and DitchTerrain(width=0.29, depth=0.3).bridged()
+    assert not DitchTerrain(width=0.4, depth=0.1).bridged()
+    # Shallow: a wide-ish gap is still bridged when the wheel's dip is less than the depth ...
+    assert DitchTerrain(width=0.25, depth=0.1).bridged()
+    # ... and not once the chord at the depth is narrower than the gap: 2 sqrt(2 r d - d^2) = 0.22 m at d = 5 cm.
+    assert not DitchTerrain(width=0.23, depth=0.05).bridged()
+
+
+def test_the_iso_road_has_the_variance_of_its_psd():
+    """sum Gd(n) dn over the band, ~ Gd(n0) n0^2 (1/n_lo - 1/n_hi); the sample variance over 100 m is close."""
+    gd = 256e-6
+    expected = gd * ISO_N0**2 * (1.0 / ISO_BAND[0] - 1.0 / ISO_BAND[1])
+    u = np.linspace(0.0, 200.0, 20001)
+    var = np.mean([np.var(RoadTerrain(gd_n0=gd, seed=s).profiles(u)[k]) for s in range(6) for k in (0, 1)])
+    assert var == pytest.approx(expected, rel=0.25)
+    left, right = RoadTerrain(gd_n0=gd, seed=1).profiles(u)
+    assert abs(np.corrcoef(left, right)[0, 1]) < 0.3  # the tracks are independent realisations
+    assert RoadTerrain(gd_n0=20e-6).iso_class == "A" and RoadTerrain(gd_n0=600e-6).iso_class == "D"
+
+
+def test_bad_terrain_parameters_are_refused_with_the_range():
+    with pytest.raises(SettingsError, match="ditch width"):
+        Scenario(terrain="ditch", step_height=0.2, terrain_params=(("width", 5.0),))
+    with pytest.raises(SettingsError, match="asymmetric step side"):
+        Scenario(terrain="asymmetric-step", step_height=0.2, terrain_params=(("side", "up"),))
+    with pytest.raises(SettingsError, match="terrain family"):
+        TERRAIN.restricted(("moon",))
+    with pytest.raises(SettingsError, match="draws no terrain families"):
+        FIELD.restricted(("step",))
+
+
+def test_cli_restricts_the_families_and_names_each_world(capsys):
+    code = main(["run", "--protocol", "terrain", "--terrain", "flat,ditch", "--controller", "passive",
+                 "--episodes", "2", "--format", "json", "--no-progress"])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    eps = doc["controllers"]["passive"]["episodes"]
+    assert [e["world"]["terrain"] for e in eps] == ["flat", "ditch"]
+    assert set(eps[1]["world"]["terrain_params"]) == {"width"} and eps[1]["world"]["step_height"] > 0.0
+    assert set(doc["families"]) == {"flat", "ditch"}
+    assert doc["families"]["ditch"]["passive"]["episodes"] == 1
+    assert doc["protocol"]["terrains"] == ["flat", "ditch"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "--terrain", "step,ditch"], "needs a protocol of families"),
+        (["run", "--protocol", "terrain", "--terrain", "moon"], "unknown moon"),
+        (["run", "--terrain", "moon"], "unknown moon"),
+    ],
+)
+def test_cli_refuses_bad_terrain_lists(capsys, argv, message):
+    assert main([*argv, "--controller", "passive", "--episodes", "1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_the_table_has_a_column_per_family_and_pairs_against_passive(capsys):
+    code = main(["run", "--protocol", "terrain", "--terrain", "flat,asymmetric-step", "--controller",
+                 "passive,pid", "--episodes", "4", "--no-progress"])
+    assert code == 0
+    out = capsys.readouterr().out
+    header = next(line for line in out.splitlines() if line.startswith("controller") and "flat" in line)
+    assert header.split() == ["controller", "flat", "asymmetric-step"]
+    assert "asymmetric-step: pid - passive:" in out and "flat: pid - passive:" in out
