@@ -178,3 +178,12 @@ def test_the_table_has_a_column_per_family_and_pairs_against_passive(capsys):
     header = next(line for line in out.splitlines() if line.startswith("controller") and "flat" in line)
     assert header.split() == ["controller", "flat", "asymmetric-step"]
     assert "asymmetric-step: pid - passive:" in out and "flat: pid - passive:" in out
+
+
+def test_the_suite_runs_any_terrain_and_refuses_an_unknown_one(capsys):
+    assert main(["suite", "--terrain", "ditch,rocks", "--controller", "passive", "--seeds", "1", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "| ditch: pitch / roll deg, crossed | rocks: pitch / roll deg, crossed |" in out
+    assert "Suite terrains: ditch 0.40 m wide, 0.20 m deep, three rocks" in out
+    assert main(["suite", "--terrain", "moon", "--seeds", "1", "--no-progress"]) == 2
+    assert "unknown moon" in capsys.readouterr().err

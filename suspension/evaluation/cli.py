@@ -287,6 +287,13 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     _controller_flags(suite, policy=False)
+    suite.add_argument(
+        "--terrain",
+        default=None,
+        metavar="LIST",
+        help="the suite's terrains, a comma list of "
+        f"{', '.join(n for n in terrains.available())} (default: step,drop,asymmetric-step,rough)",
+    )
     _scenario_flags(suite, terrain=False, seed_help="seed of each cell's first episode")
     _parallel_flags(suite)
     suite.add_argument(
@@ -763,12 +770,18 @@ def _suite(args: argparse.Namespace) -> int:
     from suspension.evaluation import suite as st
 
     if args.faults:
+        if args.terrain is not None:
+            raise CliError("--terrain picks the suite's terrains; the --faults suite runs on the step only")
         return _faults_suite(args)
     _check_counts(args)
     scenario = _scenario(args)
     controllers = _controllers(args.controller)
+    try:
+        cells_of = st.select(None if args.terrain is None else [t.strip() for t in args.terrain.split(",")])
+    except SettingsError as exc:
+        raise CliError(f"--terrain {args.terrain!r}: {exc}") from None
     _outputs(directory=args.out)
-    bar = Progress(len(st.pairs(controllers)) * len(st.SUITE) * args.seeds, not args.no_progress)
+    bar = Progress(len(st.pairs(controllers)) * len(cells_of) * args.seeds, not args.no_progress)
     try:
         cells = st.run_suite(
             scenario,
@@ -778,6 +791,7 @@ def _suite(args: argparse.Namespace) -> int:
             backend=args.backend,
             ray_address=args.ray_address,
             on_result=bar.result,
+            terrains=cells_of,
         )
     finally:
         bar.close()

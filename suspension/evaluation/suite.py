@@ -30,6 +30,39 @@ SUITE: tuple[tuple[str, dict[str, Any]], ...] = (
     ("asymmetric-step", {"terrain": "asymmetric-step", "step_height": 0.2}),
     ("rough", {"terrain": "rough", "roughness": 0.03}),
 )
+"""The suite's default terrains."""
+EXTRA: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("flat", {"terrain": "flat", "step_height": 0.0}),
+    ("ditch", {"terrain": "ditch", "step_height": 0.2}),
+    ("steps", {"terrain": "steps", "step_height": 0.25}),
+    ("slope", {"terrain": "slope", "step_height": 0.0}),
+    ("rocks", {"terrain": "rocks", "step_height": 0.0}),
+)
+"""The other registered terrains, each at its default parameters (``suite --terrain`` picks any of them)."""
+CATALOGUE: dict[str, dict[str, Any]] = dict((*SUITE, *EXTRA))
+"""Every terrain the suite can run, by name."""
+CAPTIONS = {
+    "step": "step 0.32 m",
+    "drop": "drop 0.32 m",
+    "asymmetric-step": "asymmetric step 0.20 m (left wheels)",
+    "rough": "rough ground 0.03 m RMS",
+    "flat": "flat ground",
+    "ditch": "ditch 0.40 m wide, 0.20 m deep",
+    "steps": "steps up to 0.25 m (seeded)",
+    "slope": "slope 15 deg, no cross-slope",
+    "rocks": "three rocks of 8-15 cm (left, right, across)",
+}
+
+
+def select(names: Sequence[str] | None) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The suite's cells for ``names`` (default: :data:`SUITE`), refusing an unknown name with the choices."""
+    if names is None:
+        return SUITE
+    from suspension.settings import check_choice
+
+    for n in names:
+        check_choice("suite terrain", n, CATALOGUE)
+    return tuple((n, CATALOGUE[n]) for n in names)
 
 
 @dataclass(frozen=True)
@@ -66,11 +99,12 @@ def run_suite(
     backend: str = "local",
     ray_address: str | None = None,
     on_result: Callable[[JobResult], None] | None = None,
+    terrains: Sequence[tuple[str, dict[str, Any]]] = SUITE,
 ) -> list[SuiteCell]:
-    """Run the suite."""
+    """Run the suite (on ``terrains``: default the four of :data:`SUITE`)."""
     plan = []
     for rover, ctrl in pairs(controllers):
-        for name, fields in SUITE:
+        for name, fields in terrains:
             scen = dataclasses.replace(base, rover=rover, **fields)
             plan.append((rover, ctrl, name, [Job(ctrl, scen, scen.seed + k) for k in range(seeds)]))
     jobs = [j for *_, js in plan for j in js]
@@ -100,9 +134,9 @@ def run_suite(
 
 def markdown(cells: Sequence[SuiteCell]) -> str:
     """Rows (rover, controller); per scenario: peak pitch / peak roll (deg), successes, overturns."""
-    names = [n for n, _ in SUITE]
+    names = list(dict.fromkeys(c.scenario for c in cells))
     lines = [
-        "Suite terrains: step 0.32 m, drop 0.32 m, asymmetric step 0.20 m (left wheels), rough ground 0.03 m RMS.",
+        "Suite terrains: " + ", ".join(CAPTIONS[n] for n in names) + ".",
         "",
         "Peak pitch / peak roll (deg) over the episodes that crossed; crossed/episodes; failures by outcome.",
         "",
