@@ -676,11 +676,16 @@ def output_files(
         stem = r.controller.replace("/", "_").replace(":", "").replace(" ", "_")
         for e in r.episodes:
             files[f"traces/{stem}_seed{e.seed}.csv"] = trace_csv(e.trace)
-    files["pitch.png"] = plots.pitch_png(results, scenario, floor_deg=floor)
+    # Under a protocol of terrain families the base step's floor is no world's: each world's is in families.png.
+    families = protocol is not None and protocol.terrains is not None
+    files["pitch.png"] = plots.pitch_png(results, scenario, floor_deg=None if families else floor)
     files["speed.png"] = plots.speed_png(results, scenario)
     files["links.png"] = plots.links_png(results, scenario)
-    if floor is not None:
+    if floor is not None and (protocol is None or protocol.terrains is None):
+        # The phases of the base step's climb; a protocol of terrain families runs other terrains.
         files.update(_phase_files(results, scenario))
+    if protocol is not None and protocol.terrains is not None:
+        files["families.png"] = plots.families_png(results, protocol)
     return files
 
 

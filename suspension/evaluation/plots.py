@@ -383,3 +383,51 @@ def sweep_png(xs: Sequence[float], series: dict[str, Sequence[float]], xlabel: s
     ax.legend(fontsize=8)
     fig.tight_layout()
     return _png(fig)
+
+
+def families_figure(results: Sequence[ControllerResult], protocol: Any) -> Figure:
+    """Per terrain family, each episode's peak pitch against its world's own floor (one point per world).
+
+    The diagonal is the floor: a point on it is as level as the mechanism allows
+    on that world; a point below it by more than tyre compliance would mean the
+    floor is not a lower bound. A failed episode is a red marker of its outcome
+    at its floor, on the top edge.
+    """
+    from suspension.evaluation.families import by_family
+
+    groups = by_family(results, protocol)
+    n = max(len(groups), 1)
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.6 * rows), squeeze=False)
+    colors = dict(zip((r.controller for r in results), _colors(results), strict=True))
+    for ax, (family, per) in zip(axes.ravel(), groups.items(), strict=False):
+        top = 1.0
+        for name, eps in per.items():
+            ok = [e for e in eps if e.metrics.get("success")]
+            x = [float(e.metrics.get("floor_deg", math.nan)) for e in ok]
+            y = [float(e.metrics["peak_pitch_deg"]) for e in ok]
+            ax.scatter(x, y, s=18, color=colors[name], label=name, zorder=3)
+            top = max(top, *(v for v in y if math.isfinite(v)), *(v for v in x if math.isfinite(v)))
+            for e in eps:
+                if not e.metrics.get("success"):
+                    ax.scatter([float(e.metrics.get("floor_deg", 0.0))], [top * 1.05], marker=FAIL_MARKERS.get(
+                        outcome(e.metrics), "x"), color=FAIL_COLOR, zorder=4)
+        ax.plot([0, top * 1.1], [0, top * 1.1], color="0.3", lw=0.8, ls="--", label="floor")
+        ax.set_xlim(0, top * 1.1)
+        ax.set_ylim(0, top * 1.12)
+        ax.set_title(family, fontsize=10)
+        ax.set_xlabel("world's floor, deg")
+        ax.set_ylabel("peak pitch, deg")
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(groups) :]:
+        ax.axis("off")
+    axes.ravel()[0].legend(fontsize=7, loc="upper left")
+    fig.suptitle("Peak pitch against each world's own floor, by terrain family (red: failures, at the top)")
+    fig.tight_layout()
+    return fig
+
+
+def families_png(results: Sequence[ControllerResult], protocol: Any) -> bytes:
+    """:func:`families_figure` as PNG bytes."""
+    return _png(families_figure(results, protocol))
