@@ -33,6 +33,7 @@ from suspension.controllers.base import label
 from suspension.evaluation.metrics import TRACE_COLUMNS, aggregate, episode_metrics
 from suspension.task import rules
 from suspension.task.loop import ClosedLoop, build_loop
+from suspension.task.preview import map_preview
 from suspension.task.scenario import Scenario
 from suspension.types import Array
 
@@ -117,6 +118,7 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
     c_front, c_middle, c_rear = col["front_axle_x"], col["middle_axle_x"], col["rear_axle_x"]
     c_dist_est, c_h_est = col["distance_est"], col["height_est"]
     c_dist_true, c_h_true = col["distance_true"], col["height_true"]
+    c_profile = col["profile_err"]
     no_cmd = np.full(4, np.nan)
     # Exact perception hands the controller the map's own distance and height: the truth columns are those.
     exact = loop.perception.spec.exact
@@ -158,7 +160,13 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         row[c_middle] = max(wx[1], wx[4])
         row[c_rear] = max(wx[2], wx[5])
         row[c_dist_est], row[c_h_est] = obs.distance, obs.obstacle_height
-        row[c_dist_true], row[c_h_true] = (obs.distance, obs.obstacle_height) if exact else loop.terrain_truth()
+        if exact:
+            row[c_dist_true], row[c_h_true] = obs.distance, obs.obstacle_height
+            row[c_profile] = 0.0  # the preview handed over is the map's own at this pose
+        else:
+            row[c_dist_true], row[c_h_true] = loop.terrain_truth()
+            err = obs.preview - map_preview(sim.terrain, pos)
+            row[c_profile] = math.sqrt(float(np.mean(err * err)))
         qpos[n] = sim.data.qpos
         if rules.flipped(truth.pitch, truth.roll):
             outcome = "flipped"

@@ -63,8 +63,13 @@ TRACE_COLUMNS = (
     "distance_true",
     "height_est",
     "height_true",
+    "profile_err",
 )
-"""Columns of a trace in memory; angles in rad, lengths in m, torques in N m, times in s."""
+"""Columns of a trace in memory; angles in rad, lengths in m, torques in N m, times in s.
+
+``profile_err`` is the terrain preview's error at that step: the RMS over both sides' look-ahead points of
+the observation's preview minus the map's (:func:`suspension.task.preview.map_preview`) at the true pose
+(0 under exact perception, whose preview is the map's)."""
 
 _ANGLES = ("pitch_true", "roll_true", "yaw_true", "pitch_est", "roll_est")
 TRACE_UNITS: dict[str, tuple[str, float]] = {
@@ -88,6 +93,7 @@ TRACE_UNITS: dict[str, tuple[str, float]] = {
     "distance_true": ("m", 1.0),
     "height_est": ("m", 1.0),
     "height_true": ("m", 1.0),
+    "profile_err": ("m", 1.0),
 }
 """Unit written into each trace CSV header (``pitch_true_deg``) and the factor from the in-memory value.
 
@@ -132,6 +138,8 @@ METRICS = {
     "perc_distance_arrival_err_cm": "terrain perception: distance RMS error at the moments the front, middle "
     "and rear wheels reach the face, cm",
     "perc_height_arrival_err_cm": "terrain perception: largest |height error| at those moments, cm",
+    "perc_profile_rms_err_cm": "terrain preview: RMS error of the per-side look-ahead heights against the map, "
+    "over both sides' points and the approach's steps (as the distance's; without a face every step), cm",
     "outcome": "how the episode ended: crossed, stalled (held at a face), flipped, overturned or timeout",
     "failure": "a failed episode's outcome and the wheels held, e.g. 'stalled (rear wheels at the face)'",
 }
@@ -168,11 +176,17 @@ def perception_errors(trace: Mapping[str, Array], face_x: float | None) -> dict[
     of the face (beyond it a controller acts on nothing; the scan may not reach it yet)
     to the front wheels' arrival; an arrival is an axle coming within a wheel radius of
     the face. Without a face
-    every figure is NaN (nothing to perceive).
+    every figure is NaN (nothing to perceive) but the preview's.
+
+    ``profile_rms`` is the terrain preview's: with ``e_n`` the trace's ``profile_err`` (step ``n``'s RMS over
+    the ``2 x 28`` look-ahead points of preview minus map), ``sqrt(mean_n e_n^2)`` over the approach's steps
+    (without a face, over every step), i.e. the RMS over every point of every one of those steps.
     """
     nan = {k: math.nan for k in ("distance_rms", "height_rms", "distance_arrival", "height_arrival")}
+    profile = trace.get("profile_err")
     if face_x is None:
-        return nan
+        # No face to approach: the preview still has the whole terrain to see.
+        return nan | {"profile_rms": _rms(profile) * 100.0 if profile is not None else math.nan}
     d_err = (trace["distance_est"] - trace["distance_true"]) * 100.0
     h_err = (trace["height_est"] - trace["height_true"]) * 100.0
     arrivals = _arrivals(trace, face_x)
@@ -185,6 +199,8 @@ def perception_errors(trace: Mapping[str, Array], face_x: float | None) -> dict[
         "height_rms": _rms(h_err[approach]),
         "distance_arrival": _rms(d_err[at]) if len(at) else math.nan,
         "height_arrival": float(np.max(np.abs(h_err[at]))) if len(at) else math.nan,
+        # Each step's value is already the RMS over the points: the RMS of those is the RMS over all of them.
+        "profile_rms": _rms(profile[approach]) * 100.0 if profile is not None else math.nan,
     }
 
 
@@ -261,6 +277,7 @@ def episode_metrics(
         "perc_height_rms_err_cm": perc["height_rms"],
         "perc_distance_arrival_err_cm": perc["distance_arrival"],
         "perc_height_arrival_err_cm": perc["height_arrival"],
+        "perc_profile_rms_err_cm": perc["profile_rms"],
         "outcome": outcome,
         "failure": "" if outcome == "crossed" else (failure or outcome),
     }

@@ -23,6 +23,7 @@ from suspension.sim.rover import RoverSim
 from suspension.task.faults import Fault, FaultSchedule, scan_blackout
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
 from suspension.task.perception import TerrainPerception
+from suspension.task.preview import MapPreview
 from suspension.types import Array
 
 if TYPE_CHECKING:
@@ -69,6 +70,8 @@ class ClosedLoop:
         self.perception = TerrainPerception(perception)
         self.terrain_estimate: tuple[float, float] = (NO_OBSTACLE_DISTANCE, 0.0)
         """The perceived (distance to the next face, its height), m, of the latest step."""
+        self.terrain_preview: Array | None = None
+        """The sensed terrain preview of the latest step (None under exact perception: read from the map)."""
         self.speed = 0.7
         self.estimate = self.truth()
         self.last_imu = np.zeros((sim.physics.imu_per_control, 6))
@@ -129,6 +132,7 @@ class ClosedLoop:
         if not self.perception.spec.exact:
             est = self.estimate
             self.terrain_estimate = self.perception.update(self.sim, est.pitch, est.roll, dt)
+            self.terrain_preview = self.perception.preview_map.preview
 
     def terrain_truth(self) -> tuple[float, float]:
         """The true (distance from the chassis centre to the next face, its height), m (50 and 0 if none)."""
@@ -167,7 +171,14 @@ class ClosedLoop:
         if self.schedule is not None:
             links = links + self.schedule.encoder_offset
         # Exact perception reads the map now (so a restored or replayed state is seen at once).
-        distance, height = self.terrain_truth() if self.perception.spec.exact else self.terrain_estimate
+        if self.perception.spec.exact:
+            distance, height = self.terrain_truth()
+            # The map's preview at this moment's pose, computed only if a controller reads it.
+            pos = self.sim.chassis_position()
+            preview: Array | MapPreview | None = MapPreview(self.sim.terrain, (pos.item(0), pos.item(1), pos.item(2)))
+        else:
+            distance, height = self.terrain_estimate
+            preview = self.terrain_preview
         return Observation(
             t=self.sim.time,
             pitch=est.pitch,
@@ -181,6 +192,7 @@ class ClosedLoop:
             speed=self.speed,
             dt=self.control_dt,
             imu_age=self.imu_age,
+            preview_source=preview,
         )
 
 

@@ -15,7 +15,9 @@ range, in the paper's order ``[rear_left, rear_right, front_left, front_right]``
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +45,7 @@ class Observation:
     the terrain perception (``ideal``: the map, as in the paper); the link
     angles and rates from the joint encoders; ``dt`` is the control period the
     loop runs at, handed over so that no controller writes its own.
+    :attr:`preview` is the terrain ahead per wheel track (:mod:`suspension.task.preview`).
     """
 
     t: float
@@ -69,6 +72,30 @@ class Observation:
     """Control period, s: the time until the next observation (set by the closed loop)."""
     imu_age: float = 0.0
     """Time since the last IMU sample reached the estimator, s (0 while samples arrive; an IMU dropout ages it)."""
+    preview_source: Array | Callable[[], Array] | None = field(default=None, repr=False, compare=False)
+    """Where :attr:`preview` comes from: the sensed preview, or a callable computing the map's (read lazily,
+    so that a controller that never reads the preview does not pay for it); ``None``: no preview (NaN)."""
+
+    @functools.cached_property
+    def preview(self) -> Array:
+        """The terrain preview, shape ``(2, 28)``, m (read-only).
+
+        Per wheel track (row 0 the left one, +y; row 1 the right one), at the look-ahead points
+        ``-0.7, -0.6, ..., 2.0`` m ahead of the chassis centre along the path
+        (:data:`suspension.task.preview.PREVIEW_X`): the mean ground height over each point's 0.1 m cell
+        relative to the chassis centre's height (about -0.425 on flat ground at rest). Under ``ideal``
+        perception the map's at the true pose, under ``lidar``/``stereo`` the sensed elevation map's
+        (:mod:`suspension.task.preview`). NaN when the observation carries no preview. Not part of
+        :func:`observation_vector`.
+        """
+        src = self.preview_source
+        if src is None:
+            from suspension.task.preview import PREVIEW_POINTS
+
+            return np.full((2, PREVIEW_POINTS), np.nan)
+        value = src() if callable(src) else src
+        value.flags.writeable = False
+        return value
 
     def paper_vector(self) -> NDArray[np.float32]:
         """The paper's observation ``[pitch deg, roll deg, distance m, height cm]``, clipped to +/-50."""

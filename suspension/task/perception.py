@@ -182,6 +182,7 @@ from suspension.settings import SettingsError, check_choice, check_range
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS, WHEELS
 from suspension.task.observation import NO_OBSTACLE_DISTANCE
+from suspension.task.preview import PreviewMapper
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
@@ -567,6 +568,8 @@ class TerrainPerception:
         """Set up the perception of ``preset`` (a name in :data:`PRESETS` or a :class:`PerceptionSpec`)."""
         self.spec = preset if isinstance(preset, PerceptionSpec) else spec(preset)
         self._model_key: int | None = None
+        self.preview_map = PreviewMapper()
+        """The terrain preview's per-side elevation map (:mod:`suspension.task.preview`), unused when exact."""
         self.reset(seed=0)
 
     # ------------------------------------------------------------------ state
@@ -599,6 +602,8 @@ class TerrainPerception:
         self._wheel_x: Array | None = None
         self.relocalisations = 0
         """Updates at which a wheel's contact relocalised a mapped face."""
+        # The preview draws from its own stream: the face scan's numbers above stay those of a run without it.
+        self.preview_map.reset(seed=seed)
 
     def _bind(self, sim: RoverSim) -> None:
         m = sim.model
@@ -660,12 +665,27 @@ class TerrainPerception:
         self._odometry(sim, wheels, contacts)
         if self.time >= self._next_scan - _EPS_T:
             self._scan(sim, pitch, roll)
+            self.preview_map.scan(
+                sim.model,
+                d,
+                spec=self.spec,
+                errors=(self.range_scale, self.range_offset, self.mount_pitch),
+                site=self._site,
+                site_body=self._site_body,
+                chassis=self._chassis,
+                level=level,
+                s=self.odometry,
+                time=self.time,
+                wheels=wheels,
+                contacts=contacts,
+            )
             self._next_scan = max(self._next_scan + 1.0 / self.spec.rate_hz, self.time + _EPS_T)
         while self._pending and self._pending[0].release_t <= self.time + _EPS_T:
             self._fuse(self._pending.pop(0))
         if contacts is not None and self.spec.contact_relocalise:
             self._relocalise(self.face_contacts(contacts, wheels))
         self._retire(wheels)
+        self.preview_map.update(self.odometry, self.time, wheels, contacts)
         if not self.faces:
             return NO_OBSTACLE_DISTANCE, 0.0
         face0 = self.faces[0]

@@ -1,0 +1,706 @@
+"""Terrain preview: per side, the ground's height relative to the chassis at fixed look-ahead points.
+
+**Definition.** The preview is an array of shape ``(2, N)`` (:data:`PREVIEW_POINTS`
+``N = 28``): row 0 the left wheel track, row 1 the right one, column ``k`` the
+look-ahead point ``x_k`` = :data:`PREVIEW_X` ``[k] = -0.7 + 0.1 k`` m (from under
+the rear wheels, whose centres sit 0.71 m behind the chassis centre at rest, to
+2.0 m ahead of the chassis centre). Each value is the mean ground height over the
+point's cell, the ``0.1`` m along the track centred on it, relative to the chassis
+centre's height, m (negative: below the chassis; about -0.425 on flat ground at rest):
+
+    P[i, k] = (1/S) sum_j g(x_c + x_k + delta_j, y_c + sigma_i w) - z_c,
+    delta_j = (j + 1/2) 0.1 / S - 0.05,  j = 0..S-1,   sigma = (+1, -1),
+
+with ``g`` the terrain's map (``ground_height``), ``(x_c, y_c, z_c)`` the
+chassis centre in the world, ``w`` the wheel centres' lateral offset
+(:func:`~suspension.sim.kinematics.shipped_track_half`, 0.34 m) and ``S`` =
+:data:`CELL_SAMPLES` (5: every 2 cm). The frame is the one the observation's
+``distance`` already uses: level (heights along world z, so independent of the
+chassis's pitch and roll) and along the path (world x; the rover's yaw drift is
+ignored, as the scan ignores it). The cell mean rather than a point sample
+because a wheel 0.3 m across feels the ground averaged over its footprint, and
+because a point sample on a vertical face is a step function of where the face
+falls: a face located ``e`` off moves a cell mean by ``h e / 0.1``, a point sample
+by ``h`` or nothing.
+
+**Ideal** (``perception ideal``): ``P`` from the map at the true pose, computed
+only when a controller reads it (:class:`MapPreview`).
+
+**Sensed** (``lidar``, ``stereo``: :class:`PreviewMapper`). Every scan of the
+terrain sensor (the same beams, rate, latency and noise as the face scan of
+:mod:`suspension.task.perception`) also casts, per side, one ray per beam at the
+azimuth ``alpha_b`` at which that beam meets the side's wheel track on flat
+ground at rest:
+
+    rho_b = H / tan(-e_b),   alpha_b = asin(w / rho_b)   (beams with rho_b <= 1.02 w: none),
+
+with ``H`` = :data:`AIM_HEIGHT` the sensor's height over flat ground (a
+spinning lidar fires every beam at every azimuth; a depth camera's column is a
+row of pixels). The rover's own wheels occlude these rays (a hit on a rover
+body is no return). Ranges are corrupted as the face scan's are, with that
+scan's per-episode scale error, offset and mount pitch, and fresh per-ray noise
+and dropout from the preview's own random stream (the face scan's draws are
+untouched). Returns are placed along their nominal directions and levelled by the
+estimated attitude (``q = R_y(-p) R_x(phi) (s + r u)``, as the face scan's are).
+
+*The map.* Per side, a 1-D elevation map along the odometry's distance ``s``
+in cells of :data:`MAP_CELL` (2 cm). A return ``q`` from a scan taken at
+odometry ``s_k`` with the chassis at height ``zeta_k`` in the map's vertical
+frame lands in the cell of ``s_k + q_x`` with height ``zeta_k + q_z``; it is
+applied ``latency_s`` after the scan (time-stamped, like the face scan). Each
+cell keeps a recency-weighted mean, per scan ``m <- m + a (mean of the scan's
+returns in it - m)``, ``a = max(1 / n, ALPHA)`` (``n`` the scans that have hit it):
+a plain mean over its first scans, then about the last ``1 / ALPHA`` (4), so a
+face seen again from nearer (and by less drifted odometry) moves to where the
+latest scans put it. The wheels' own contacts start the map: at the first update
+each wheel centre minus a wheel radius (the rover powers up on its wheels) fills
+the cells within :data:`SEED_HALF_WIDTH` of it; nothing else the wheels feel is
+written into the map.
+
+*The vertical frame.* ``zeta`` (the chassis centre's height in the map) is
+re-registered every control period from the wheels on near-level ground
+(contact normal within :data:`REGISTER_MAX_TILT_DEG` of vertical): a wheel's
+contact point ``c`` (its centre minus a wheel radius along the contact normal,
+forward kinematics levelled by the estimated attitude) lies on the ground the map
+holds, so ``zeta_i = mean(map near s + c_x) - c_z`` and ``zeta`` is their median.
+Registration needs no integration of vertical motion, and a constant error of
+the map's heights cancels between the cells under the wheels and those ahead.
+
+*The query.* Each period, ``P[i, k]`` is the mean over the cell's ``S`` map cells
+at ``s + x_k + delta_j`` minus ``zeta``. A map cell no return has hit yet takes
+the lower of the nearest known cells before and after it (the nearest one when
+only one side is known): an occluded cell lies below the ray that passed over it,
+so the far side of a drop's edge reads the lower level up to the edge, not a ramp.
+
+**Error model** (what moves ``P`` from the truth, to first order). An
+attitude error ``delta`` tilts the points about the chassis: ``x_k delta``
+(1.7 cm at 2 m for 0.5 deg; the wheels' registration is tilted alike, so
+``delta`` acts about the wheels' mean x, near 0). A range offset ``b`` lifts a
+return by ``b sin(-e)``, the steep beams more than the shallow ones, so
+``zeta``'s registration (against cells last seen by steep beams) leaves
+``b (sin(-e_near) - sin(-e))`` at a far point; the same ``b`` moves a face along
+the track by ``b cos(e)``. Odometry scale error ``k`` misplaces a cell by ``k``
+times the distance driven since the scans that wrote it (1.5 cm for 1 % over
+1.5 m; the recency weighting keeps that distance short ahead of the rover).
+Measured figures: ``benchmarks/perception.py`` and the module docstring of
+:mod:`suspension.task.perception`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from suspension.sim.scene import WHEEL_RADIUS, WHEELS, front_axle_x
+from suspension.sim.terrain import Terrain
+from suspension.types import Array
+
+if TYPE_CHECKING:
+    from suspension.task.perception import PerceptionSpec
+
+PREVIEW_START = -0.7
+"""First look-ahead point, m ahead of the chassis centre (under the rear wheels, at -0.71 m at rest)."""
+PREVIEW_STEP = 0.1
+"""Spacing of the look-ahead points, m (and the length of the cell each one averages)."""
+PREVIEW_POINTS = 28
+"""Look-ahead points per side: -0.7 to 2.0 m."""
+PREVIEW_X: Array = PREVIEW_START + PREVIEW_STEP * np.arange(PREVIEW_POINTS, dtype=float)
+"""The look-ahead points, m ahead of the chassis centre along the path."""
+PREVIEW_SIDES = ("left", "right")
+"""Row order of the preview: the left wheel track (+y), then the right one."""
+CELL_SAMPLES = 5
+"""Samples of the map per preview cell (every 2 cm)."""
+MAP_CELL = PREVIEW_STEP / CELL_SAMPLES
+"""Cell of the sensed elevation map along the odometry's distance, m (the truth's sample spacing)."""
+AIM_HEIGHT = 0.53
+"""The terrain sensor's height over flat ground at rest, m: the per-side rays are aimed with it."""
+ALPHA = 0.1
+"""Least weight of a new scan in a map cell's mean (a plain mean of its first ten scans, then about the last ten)."""
+SEED_HALF_WIDTH = 0.1
+"""At the first update the ground under each wheel fills the map this far either side of it, m."""
+REGISTER_MAX_TILT_DEG = 25.0
+"""A wheel contact registers the map's vertical frame when its normal is within this of vertical, deg."""
+REGISTER_HALF_WIDTH = 2
+"""Map cells either side of a wheel contact averaged for its registration (+/- 4 cm)."""
+MAP_BEHIND = 5.0
+"""The map starts this far behind the start (odometry can run backwards in a rebound), m."""
+CALIBRATION_BAND = (0.2, 0.8)
+"""Returns this far ahead of a side's front wheel contact (m) calibrate the range offset against its wheels."""
+CALIBRATION_GATE = 0.03
+"""Returns farther than this from the wheels' line are not ground near the wheels, m (and contacts spread
+more than this are not one level)."""
+CALIBRATION_GAIN = 0.05
+"""Least weight of one scan's range-offset estimate (a running mean over the first 20 scans)."""
+FILL_REACH = 2.0
+"""How far beyond the last look-ahead point the query looks for the far side of a gap, m (a drop's shadow
+behind an edge 2 m ahead is 1.2 m long for the 32 cm drop)."""
+EDGE_PAD = 0.02
+"""Each drop-edge interval is widened by this either side (the returns' horizontal noise), m."""
+EDGE_WINDOW = 1.0
+"""Scans of the last this long narrow a drop edge's interval, s (older ones odometry drift has moved)."""
+EDGE_WINDOW_M = 0.3
+"""A drop edge located within this of a remembered one replaces it, m."""
+EDGE_MEMORY = 2.0
+"""A located drop edge no scan has seen for this long is forgotten, s."""
+STALE_AGE = 0.5
+"""A map cell in the fan's view that no scan has hit for this long has expired, s."""
+EVIDENCE_HALF_LIFE = 0.2
+"""Half-life of a map cell's ground and riser evidence, s: where a face stands is what the last few scans say."""
+RISER_MIN_DZ = 0.03
+"""Least height change between neighbouring returns along a fan for them to be a riser's, m (3 sigma of the
+lidar's vertical noise between two returns)."""
+PREVIEW_STREAM = 0x5052
+"""Spawn key of the preview's random stream, so its draws never come from the face scan's generator."""
+
+_SUB = PREVIEW_STEP * ((np.arange(CELL_SAMPLES) + 0.5) / CELL_SAMPLES - 0.5)
+SAMPLE_X: Array = (PREVIEW_X[:, None] + _SUB[None, :]).ravel()
+"""Every sample's x ahead of the chassis centre, point-major (``CELL_SAMPLES`` per look-ahead point), m."""
+_SIDE_OF_WHEEL = np.array([0 if w.endswith("left") else 1 for w in WHEELS], dtype=np.intp)
+_EPS_T = 1e-9
+_RAY_GROUPS = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
+Contacts = tuple[np.ndarray, Array, Array]
+"""Wheel-terrain contacts: (wheel index, levelled normal's x, its z), as the face scan's perception has them."""
+
+
+@functools.cache
+def track_half() -> float:
+    """Lateral offset of the wheel tracks from the centre line, m (the shipped rover's, read once)."""
+    from suspension.sim.kinematics import shipped_track_half
+
+    return shipped_track_half()
+
+
+def map_preview(terrain: Terrain, position: Array | Sequence[float]) -> Array:
+    """The preview from the map: ``P`` of the module docstring for the chassis centre at ``position``.
+
+    Args:
+        terrain: The terrain (its ``ground_height`` is the map).
+        position: The chassis centre's world (x, y, z), m.
+
+    Returns:
+        Shape ``(2, PREVIEW_POINTS)``: left row, right row, m relative to the chassis centre's height.
+    """
+    x, y, z = float(position[0]), float(position[1]), float(position[2])
+    xs = x + SAMPLE_X
+    fa = front_axle_x()
+    w = track_half()
+    out = np.empty((2, PREVIEW_POINTS))
+    for i, side in enumerate((1.0, -1.0)):
+        g = np.asarray(terrain.ground_height(xs, y + side * w, fa), dtype=float)
+        out[i] = g.reshape(PREVIEW_POINTS, CELL_SAMPLES).mean(axis=1) - z
+    return out
+
+
+@dataclass(frozen=True)
+class MapPreview:
+    """The ideal preview of one moment, computed when called (the pose is copied; the map is the terrain's)."""
+
+    terrain: Terrain
+    """The terrain."""
+    position: tuple[float, float, float]
+    """The chassis centre's world position at that moment, m."""
+
+    def __call__(self) -> Array:
+        """:func:`map_preview` at the stored pose."""
+        return map_preview(self.terrain, self.position)
+
+
+@dataclass
+class _PendingScan:
+    release_t: float
+    t: float
+    sensor: tuple[float, float]  # the sensor's (x, z) in the level frame of the chassis centre
+    s: float
+    zeta: float
+    side: np.ndarray  # side index of each return
+    qx: Array
+    qz: Array
+
+
+class PreviewMapper:
+    """The sensed preview: per-side rays, a per-side elevation map in the odometry frame, and its query.
+
+    Driven by :class:`~suspension.task.perception.TerrainPerception` (which owns the odometry, the wheel
+    kinematics and contacts and the sensor's per-episode errors); see the module docstring.
+    """
+
+    def __init__(self) -> None:
+        """An empty map (call :meth:`reset` with the episode's seed)."""
+        self._dirs_key: tuple[int, float, float] | None = None
+        self.reset(seed=0)
+
+    def reset(self, *, seed: int | None = None) -> None:
+        """Forget the map; the per-ray noise stream restarts from ``seed`` (its own stream)."""
+        self._rng = np.random.default_rng(None if seed is None else [seed, PREVIEW_STREAM])
+        n = 1024
+        self._origin = -MAP_BEHIND
+        self._h = np.zeros((2, n))
+        self._n = np.zeros((2, n), dtype=np.int64)
+        self._seed_cell = np.zeros((2, n), dtype=bool)
+        self._ground_w = np.zeros((2, n))
+        self._riser_w = np.zeros((2, n))
+        self._w_time = np.zeros((2, n))
+        self._registered = False
+        self._edges: list[list[list[float]]] = [[], []]  # per side, located drop edges [s, last seen]
+        self._edge_obs: list[list[list[float]]] = [[], []]  # per side, recent drop-edge intervals [lo, hi, t]
+        self._view_start = [math.inf, math.inf]  # odometry position of each side's nearest return, latest scan
+        self.zeta = 0.0
+        """The chassis centre's height in the map's vertical frame, m."""
+        self._pending: list[_PendingScan] = []
+        self.range_offset = 0.0
+        """The estimate of the range offset (its self-calibration against the wheels' contacts), m."""
+        self._calibrations = 0
+        self._seeded: set[int] = set()
+        self.scans = 0
+        """Preview scans taken since reset."""
+        self.preview: Array = np.full((2, PREVIEW_POINTS), np.nan)
+        """The latest preview (module docstring's ``P``), m."""
+
+    # ------------------------------------------------------------------ the rays
+    def _directions(self, elevations: Array) -> tuple[Array, np.ndarray]:
+        """Nominal chassis-frame directions of the per-side rays (left block, then right) and their sides."""
+        key = (len(elevations), float(elevations[0]), float(elevations[-1]))
+        if self._dirs_key != key:
+            w = track_half()
+            rho = AIM_HEIGHT / np.tan(-elevations)
+            use = rho > 1.02 * w
+            e = elevations[use]
+            alpha = np.arcsin(w / rho[use])
+            ce = np.cos(e)
+            left = np.stack([ce * np.cos(alpha), ce * np.sin(alpha), np.sin(e)], axis=1)
+            right = left * np.array([1.0, -1.0, 1.0])
+            self._dirs = np.concatenate([left, right])
+            self._sides = np.repeat(np.array([0, 1], dtype=np.intp), len(e))
+            self._dirs_key = key
+        return self._dirs, self._sides
+
+    def scan(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        *,
+        spec: PerceptionSpec,
+        errors: tuple[float, float, float],
+        site: int,
+        site_body: Array,
+        chassis: int,
+        level: Array,
+        s: float,
+        time: float,
+        wheels: Array,
+        contacts: Contacts | None,
+    ) -> None:
+        """Cast the per-side rays from the sensor's true pose and queue the levelled returns.
+
+        Args:
+            model: The rover's model.
+            data: Its data (read, never changed: ``mj_multiRay`` only reads it).
+            spec: The sensor's figures (the face scan's, as it is now: a blackout blacks this out too).
+            errors: This episode's (range scale error, range offset m, mount pitch error rad), the face scan's.
+            site: The sensor site's id.
+            site_body: The site's position in the chassis frame, m.
+            chassis: The chassis body's id (excluded from the cast).
+            level: Chassis-to-level rotation by the estimated attitude.
+            s: Odometry at the scan, m.
+            time: Perception clock at the scan, s.
+            wheels: Wheel centres relative to the chassis centre, levelled by the estimated attitude, (6, 3), m.
+            contacts: The wheels' terrain contacts at the scan (for the range offset's calibration), or None.
+        """
+        nominal, sides = self._directions(spec.elevations())
+        xmat = data.xmat[chassis].reshape(3, 3)
+        cast = (model, data, spec, errors, xmat, data.site_xpos[site], chassis)
+        # First pass: the columns that meet the tracks on flat ground. A raised or rolled surface moves a
+        # return off its track (the riser of a 32 cm step by a third of the track's offset), so the second
+        # pass takes, per beam, the column at which the first return's range meets the track in the level
+        # frame (a spinning lidar has every column; a depth image every pixel of the row).
+        ok, r = self._cast(nominal, *cast)
+        site_level = level @ site_body
+        cr, sr = float(level[1, 1]), float(-level[1, 2])
+        sin_e = nominal[:, 2]
+        cos_e = np.hypot(nominal[:, 0], nominal[:, 1])
+        side_y = np.where(sides == 0, 1.0, -1.0) * track_half()
+        rr = np.where(ok, r, 1.0)
+        sin_a = ((side_y - site_level[1]) / rr + sr * sin_e) / (cr * cos_e)
+        aim = ok & (np.abs(sin_a) < 0.99)
+        aimed = nominal.copy()
+        cos_a = np.sqrt(1.0 - np.minimum(sin_a[aim] ** 2, 1.0))
+        aimed[aim] = np.stack([cos_e[aim] * cos_a, cos_e[aim] * sin_a[aim], sin_e[aim]], axis=1)
+        ok, r = self._cast(aimed, *cast)
+        u = aimed[ok] @ level.T
+        pts = site_level + (r[ok] - self.range_offset)[:, None] * u
+        if contacts is not None:
+            self._calibrate(pts, u, sides[ok], wheels, contacts)
+        self.scans += 1
+        sensor = (float(site_level[0]), float(site_level[2]))
+        self._pending.append(
+            _PendingScan(time + spec.latency_s, time, sensor, s, self.zeta, sides[ok], pts[:, 0], pts[:, 2])
+        )
+
+    def _cast(
+        self,
+        nominal: Array,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        spec: PerceptionSpec,
+        errors: tuple[float, float, float],
+        xmat: Array,
+        origin: Array,
+        chassis: int,
+    ) -> tuple[np.ndarray, Array]:
+        """Cast rays along chassis-frame ``nominal`` directions (turned by the mount error): (returned, range).
+
+        The range array has one entry per ray (0 where none returned).
+
+        The ranges of the returned rays carry the face scan's noise model: ``r (1 + k) + b + sigma(r) n``,
+        with this episode's ``k`` and ``b`` and per-ray noise and dropout from the preview's own stream.
+        """
+        n = len(nominal)
+        range_scale, range_offset, mount_pitch = errors
+        # The mount's pitch error turns every ray about the chassis's y axis (raising its elevation).
+        cm, sm = math.cos(mount_pitch), math.sin(mount_pitch)
+        cast = np.empty_like(nominal)
+        cast[:, 0] = nominal[:, 0] * cm - nominal[:, 2] * sm
+        cast[:, 1] = nominal[:, 1]
+        cast[:, 2] = nominal[:, 0] * sm + nominal[:, 2] * cm
+        vec = (cast @ xmat.T).ravel()
+        geomid = np.empty(n, dtype=np.int32)
+        dist = np.empty(n)
+        # Terrain (group 0) and the wheels' collision capsules (group 3): the wheels occlude the tracks.
+        mujoco.mj_multiRay(model, data, origin, vec, _RAY_GROUPS, 1, chassis, geomid, dist, None, n, spec.range_max)
+        draws = self._rng.standard_normal(n)
+        drops = self._rng.uniform(size=n)
+        ok = (geomid >= 0) & (dist >= spec.range_min) & (dist <= spec.range_max) & (drops >= spec.dropout)
+        ok &= model.geom_bodyid[np.maximum(geomid, 0)] == 0
+        r_true = dist[ok]
+        r = r_true * (1.0 + range_scale) + range_offset + np.asarray(spec.sigma(r_true)) * draws[ok]
+        full = np.zeros(n)
+        full[ok] = r
+        return ok, full
+
+    def _calibrate(self, pts: Array, u: Array, sides: np.ndarray, wheels: Array, contacts: Contacts) -> None:
+        """Update the range offset's estimate from the returns just ahead of the front wheels (module docstring)."""
+        contact = _wheel_contact_points(wheels, contacts)
+        lo, hi = CALIBRATION_BAND
+        est = []
+        for side in (0, 1):
+            pts_c = contact[side]
+            if pts_c is None:
+                continue
+            # The line through the side's three contact points (least squares), in the level frame.
+            slope, icpt = np.polyfit(pts_c[:, 0], pts_c[:, 1], 1)
+            front = float(pts_c[:, 0].max())
+            sel = (sides == side) & (pts[:, 0] > front + lo) & (pts[:, 0] < front + hi)
+            if not sel.any():
+                continue
+            d = pts[sel, 2] - (icpt + slope * pts[sel, 0])
+            gain = u[sel, 2] - slope * u[sel, 0]  # a range error dr moves a return off the line by dr * gain
+            near = np.abs(d) < CALIBRATION_GATE
+            est.extend((d[near] / gain[near]).tolist())
+        if len(est) >= 3:
+            self._calibrations += 1
+            w = max(1.0 / self._calibrations, CALIBRATION_GAIN)
+            # The returns were placed with the current estimate: what is left of the offset is the residual.
+            self.range_offset += w * float(np.median(est))
+
+    # ------------------------------------------------------------------ the map
+    def _index(self, s: Array) -> np.ndarray:
+        """Map cell of odometry positions ``s``, growing the map ahead when needed (dropping none behind)."""
+        idx = np.floor((s - self._origin) / MAP_CELL).astype(np.intp)
+        top = int(idx.max()) if len(idx) else 0
+        if top >= self._h.shape[1]:
+            grow = max(top + 1 - self._h.shape[1], self._h.shape[1])
+            self._h = np.concatenate([self._h, np.zeros((2, grow))], axis=1)
+            self._n = np.concatenate([self._n, np.zeros((2, grow), dtype=np.int64)], axis=1)
+            self._seed_cell = np.concatenate([self._seed_cell, np.zeros((2, grow), dtype=bool)], axis=1)
+            self._ground_w = np.concatenate([self._ground_w, np.zeros((2, grow))], axis=1)
+            self._riser_w = np.concatenate([self._riser_w, np.zeros((2, grow))], axis=1)
+            self._w_time = np.concatenate([self._w_time, np.zeros((2, grow))], axis=1)
+        return idx
+
+    def _release(self, time: float) -> None:
+        while self._pending and self._pending[0].release_t <= time + _EPS_T:
+            p = self._pending.pop(0)
+            idx = self._index(p.s + p.qx)
+            z = p.zeta + p.qz
+            for side in (0, 1):
+                sel = np.flatnonzero((idx >= 0) & (p.side == side))
+                if not len(sel):
+                    continue
+                riser = _riser_returns(p.qx[sel], p.qz[sel])
+                lo_x, hi_x = _drop_intervals(p.qx[sel], p.qz[sel], p.sensor)
+                self._track_edges(side, p.s + lo_x - EDGE_PAD, p.s + hi_x + EDGE_PAD, p.t)
+                cells, inv = np.unique(idx[sel], return_inverse=True)
+                # Every cell a return fell in: its ground and riser returns, counts that halve every
+                # EVIDENCE_HALF_LIFE (old evidence, carried by drifting odometry, yields to new).
+                decay = np.exp2((self._w_time[side, cells] - p.t) / EVIDENCE_HALF_LIFE)
+                n_riser = np.bincount(inv, weights=riser.astype(float))
+                self._riser_w[side, cells] = self._riser_w[side, cells] * decay + n_riser
+                self._ground_w[side, cells] = self._ground_w[side, cells] * decay + np.bincount(inv) - n_riser
+                self._w_time[side, cells] = p.t
+                # The ground returns only are heights (a riser return's height is not the ground's at its x).
+                self._view_start[side] = p.s + float(p.qx[sel].min())
+                ground = ~riser
+                if not ground.any():
+                    continue
+                cells, inv = np.unique(idx[sel][ground], return_inverse=True)
+                mean = np.bincount(inv, weights=z[sel][ground]) / np.bincount(inv)
+                self._seed_cell[side, cells] = False
+                n = self._n[side, cells] + 1
+                a = np.maximum(1.0 / n, ALPHA)
+                h = self._h[side, cells]
+                self._h[side, cells] = h + a * (mean - h)
+                self._n[side, cells] = n
+
+    def _track_edges(self, side: int, lo: Array, hi: Array, t: float) -> None:
+        """Locate each side's drop edges from this scan's intervals and the last few scans' (module docstring)."""
+        recent = [e for e in self._edge_obs[side] if e[2] >= t - EDGE_WINDOW]
+        found = []
+        for a, b in zip(lo.tolist(), hi.tolist(), strict=True):
+            # The edge lies in every interval that saw it (the recent ones: odometry drift moves older ones):
+            # the middle of the stretch that most of them cover (a return placed past the edge by its noise
+            # makes one interval miss it, so not their strict intersection).
+            recent.append([a, b, t])
+            found.append(_most_covered([(e[0], e[1]) for e in recent if e[0] < b and e[1] > a]))
+        self._edge_obs[side] = recent
+        # This scan's edges replace the remembered ones near them; the others are kept (out of view now).
+        kept = [e for e in self._edges[side] if all(abs(e[0] - m) > EDGE_WINDOW_M for m in found)]
+        self._edges[side] = [e for e in kept if e[1] >= t - EDGE_MEMORY] + [[m, t] for m in found]
+
+    def _seed(self, s: float, wheels: Array, contacts: Contacts | None) -> None:
+        """Start the map under the wheels: a wheel's first contact fills the still unknown cells around it.
+
+        The rover powers up on its wheels: the contact point (the wheel centre minus a radius along the
+        contact's normal) is on the ground, and nothing has been scanned under the rover yet.
+        """
+        if contacts is None:
+            return
+        half = round(SEED_HALF_WIDTH / MAP_CELL)
+        wheel, nx, nz = contacts
+        for i, ax, az in zip(wheel.tolist(), nx.tolist(), nz.tolist(), strict=True):
+            if i in self._seeded:
+                continue
+            self._seeded.add(i)
+            side = int(_SIDE_OF_WHEEL[i])
+            cx = float(wheels[i, 0]) - WHEEL_RADIUS * ax
+            cz = float(wheels[i, 2]) - WHEEL_RADIUS * az
+            c = int(self._index(np.array([s + cx]))[0])
+            lo, hi = max(c - half, 0), c + half + 1
+            empty = self._n[side, lo:hi] == 0
+            self._h[side, lo:hi][empty] = self.zeta + cz
+            self._n[side, lo:hi][empty] = 1
+            self._seed_cell[side, lo:hi][empty] = True
+
+    def _register(self, s: float, wheels: Array, contacts: Contacts) -> None:
+        """Re-register ``zeta`` from the wheels on near-level ground (module docstring)."""
+        wheel, nx, nz = contacts
+        cos_max = math.cos(math.radians(REGISTER_MAX_TILT_DEG))
+        found = []
+        for i, ax, az in zip(wheel.tolist(), nx.tolist(), nz.tolist(), strict=True):
+            if az < cos_max:
+                continue
+            cx = float(wheels[i, 0]) - WHEEL_RADIUS * ax
+            cz = float(wheels[i, 2]) - WHEEL_RADIUS * az
+            side = int(_SIDE_OF_WHEEL[i])
+            c = math.floor((s + cx - self._origin) / MAP_CELL)
+            lo, hi = max(c - REGISTER_HALF_WIDTH, 0), c + REGISTER_HALF_WIDTH + 1
+            # Scanned cells only: the seeds are the wheels' own contacts, which would register nothing.
+            cells = slice(lo, hi)
+            known = self._n[side, cells] > 0
+            known &= ~self._seed_cell[side, cells] & (self._ground_w[side, cells] >= self._riser_w[side, cells])
+            if known.any():
+                found.append(float(self._h[side, lo:hi][known].mean()) - cz)
+        if found:
+            zeta = float(np.median(found))
+            if not self._registered:
+                # The first registration against the scans puts the chassis at the scans' level (a range
+                # offset lifts them all alike): the seeds under the rear wheels, in the contacts' frame until
+                # now, move with it, so both halves of the map agree.
+                self._h[self._seed_cell] += zeta - self.zeta
+                self._registered = True
+            self.zeta = zeta
+
+    def _query(self, s: float, time: float, wheels: Array) -> Array:
+        idx = self._index(s + SAMPLE_X)
+        # The fill looks past the last point for the next known cell (the far side of a gap there).
+        lo = int(idx[0])
+        hi = int(self._index(np.array([s + SAMPLE_X[-1] + FILL_REACH]))[0]) + 1
+        out = np.empty((2, PREVIEW_POINTS))
+        for side in (0, 1):
+            win = slice(max(lo, 0), hi)
+            h = self._h[side, win]
+            rw = self._riser_w[side, win]
+            known = (self._n[side, win] > 0) & (self._ground_w[side, win] >= rw)
+            # Within the fan's view a cell the scans have stopped hitting lies below their rays (a drop's
+            # shadow, which odometry drift has moved old returns into): its height has expired. Behind the
+            # view, under the rover, the map remembers.
+            in_view = self._origin + MAP_CELL * np.arange(max(lo, 0), hi) > self._view_start[side]
+            known &= ~in_view | (self._w_time[side, win] >= time - STALE_AGE)
+            age = np.exp2((self._w_time[side, win] - time) / EVIDENCE_HALF_LIFE)
+            riser = rw * age
+            # A lone height between two known neighbours, off both by a riser's step, is a riser return the
+            # fan's order did not flag (its neighbours along the fan were far): evidence of a face, not ground.
+            k = np.flatnonzero(known)
+            if len(k) >= 3:
+                hk = h[k]
+                lone = np.zeros(len(k), dtype=bool)
+                lone[1:-1] = (np.abs(hk[1:-1] - hk[:-2]) > RISER_MIN_DZ) & (np.abs(hk[1:-1] - hk[2:]) > RISER_MIN_DZ)
+                if lone.any():
+                    cells = k[lone]
+                    known[cells] = False
+                    riser[cells] += self._ground_w[side, win][cells] * age[cells]
+            for edge_s, _ in self._edges[side]:
+                c = math.floor((edge_s - self._origin) / MAP_CELL) - max(lo, 0)
+                if 0 <= c < len(riser) and not known[c]:
+                    riser[c] += 1.0
+            if lo < 0:  # behind the map's start: unknown
+                h = np.concatenate([np.zeros(-lo), h])
+                riser = np.concatenate([np.zeros(-lo), riser])
+                known = np.concatenate([np.zeros(-lo, dtype=bool), known])
+            filled = _fill(h, known, np.where(known, 0.0, riser))
+            if filled is None:
+                # Nothing known yet (no wheel has touched down since reset): the ground under the wheels,
+                # their centres minus a radius, is all the rover knows.
+                on = _SIDE_OF_WHEEL == side
+                order = np.argsort(wheels[on, 0])
+                g = np.interp(SAMPLE_X, wheels[on, 0][order], wheels[on, 2][order] - WHEEL_RADIUS)
+                out[side] = g.reshape(PREVIEW_POINTS, CELL_SAMPLES).mean(axis=1)
+                continue
+            out[side] = filled[idx - lo].reshape(PREVIEW_POINTS, CELL_SAMPLES).mean(axis=1) - self.zeta
+        return out
+
+    def update(self, s: float, time: float, wheels: Array, contacts: Contacts | None) -> Array:
+        """Apply the scans due by ``time``, re-register the vertical frame and return the preview.
+
+        Args:
+            s: Odometry now, m.
+            time: Perception clock now, s.
+            wheels: Wheel centres relative to the chassis centre, levelled by the estimated attitude, (6, 3), m.
+            contacts: The wheels' terrain contacts (wheel index, levelled normal's x and z), or None.
+        """
+        if len(self._seeded) < len(WHEELS):
+            self._seed(s, wheels, contacts)
+        self._release(time)
+        if contacts is not None:
+            self._register(s, wheels, contacts)
+        self.preview = self._query(s, time, wheels)
+        return self.preview
+
+
+def _wheel_contact_points(wheels: Array, contacts: Contacts) -> list[Array | None]:
+    """Per side, the (x, z) contact points of its three wheels, or None unless all three stand on one level.
+
+    One level: every contact's normal within :data:`REGISTER_MAX_TILT_DEG` of vertical and the three heights
+    within ``CALIBRATION_GATE``; a wheel with several contacts gives their mean.
+    """
+    wheel, nx, nz = contacts
+    cos_max = math.cos(math.radians(REGISTER_MAX_TILT_DEG))
+    out: list[Array | None] = []
+    for side in (0, 1):
+        pts = []
+        for i in np.flatnonzero(_SIDE_OF_WHEEL == side).tolist():
+            on = wheel == i
+            if not on.any() or float(nz[on].min()) < cos_max:
+                break
+            pts.append(
+                (
+                    float(wheels[i, 0]) - WHEEL_RADIUS * float(nx[on].mean()),
+                    float(wheels[i, 2]) - WHEEL_RADIUS * float(nz[on].mean()),
+                )
+            )
+        arr = np.array(pts) if len(pts) == 3 else None
+        out.append(arr if arr is not None and float(np.ptp(arr[:, 1])) < CALIBRATION_GATE else None)
+    return out
+
+
+def _riser_returns(x: Array, z: Array) -> np.ndarray:
+    """Which returns of one side's fan (in fan order, near to far) lie on a riser, not on the ground.
+
+    A return is on a riser when its height differs from a neighbour's along the fan by more than
+    :data:`RISER_MIN_DZ` and by more than their horizontal separation (a surface steeper than 45 deg).
+    """
+    out = np.zeros(len(x), dtype=bool)
+    if len(x) < 2:
+        return out
+    dz = np.abs(np.diff(z))
+    steep = (dz > RISER_MIN_DZ) & (dz > np.abs(np.diff(x)))
+    out[:-1] |= steep
+    out[1:] |= steep
+    return out
+
+
+def _most_covered(intervals: list[tuple[float, float]]) -> float:
+    """The middle of the stretch covered by the most of ``intervals`` (the first such stretch)."""
+    ends = sorted([(a, 1) for a, _ in intervals] + [(b, -1) for _, b in intervals])
+    best, depth, start, mid = 0, 0, 0.0, (intervals[0][0] + intervals[0][1]) / 2.0
+    for x, step in ends:
+        if step < 0 and depth == best:
+            mid = (start + x) / 2.0
+        depth += step
+        if depth > best:
+            best, start = depth, x
+    return mid
+
+
+def _drop_intervals(x: Array, z: Array, sensor: tuple[float, float]) -> tuple[Array, Array]:
+    """Where the edges of drops may stand along one side's fan (returns in fan order, near to far), x ahead, m.
+
+    Where a return lies more than :data:`RISER_MIN_DZ` below the one before it along the fan, the ray to it
+    passed over the nearer level beyond that return: the edge lies between that return, ``x_i``, and where
+    the ray descends to the nearer level, ``x_c``. Returns the intervals' (lower, upper) ends.
+    """
+    none = (np.zeros(0), np.zeros(0))
+    if len(x) < 2:
+        return none
+    drop = np.flatnonzero((np.diff(z) < -RISER_MIN_DZ) & (np.diff(x) > 0.0))
+    if not len(drop):
+        return none
+    xs, zs = sensor
+    x1, z1 = x[drop + 1], z[drop + 1]
+    # The ray from the sensor to the far return crosses the near level at x_c; the level is the median of the
+    # last three returns on it (one return's noise, along a ray this shallow, moves x_c by several times it).
+    level = np.median(np.stack([z[np.maximum(drop - k, 0)] for k in range(3)]), axis=0)
+    x_cross = xs + (level - zs) * (x1 - xs) / np.where(z1 - zs < 0.0, z1 - zs, -1e-9)
+    return x[drop], np.clip(x_cross, x[drop], x1)
+
+
+def _fill(h: Array, known: np.ndarray, riser: Array) -> Array | None:
+    """``h`` with its unknown cells filled (module docstring's query); None if no cell is known.
+
+    Args:
+        h: Cell heights (meaningful where ``known``).
+        known: Cells with a ground height.
+        riser: Riser evidence of each unknown cell (its share of riser returns; 0 where known).
+    """
+    if known.all():
+        return h
+    if not known.any():
+        return None
+    n = len(h)
+    i = np.arange(n)
+    before = np.maximum.accumulate(np.where(known, i, -1))
+    after = np.minimum.accumulate(np.where(known, i, n)[::-1])[::-1]
+    hb = h[np.maximum(before, 0)]
+    ha = h[np.minimum(after, n - 1)]
+    # A gap whose far side is no lower: the ground between rises somewhere. Where risers were seen in it,
+    # the face stands at their (evidence-weighted) mean cell: the near level up to it, the far level after,
+    # the cell holding it split in proportion. With none seen it rose between two sparse returns: interpolate.
+    cw = np.concatenate([[0.0], np.cumsum(riser)])
+    cx = np.concatenate([[0.0], np.cumsum(riser * i)])
+    b0, a0 = np.maximum(before + 1, 0), np.minimum(after, n)
+    w = cw[a0] - cw[b0]
+    face = np.where(w > 0, (cx[a0] - cx[b0]) / np.where(w > 0, w, 1.0), 0.0)  # cell index of the riser
+    beyond = np.clip(i + 0.5 - face, 0.0, 1.0)  # the share of the cell past the face
+    stepped = hb + (ha - hb) * beyond
+    span = np.maximum(after - before, 1)
+    ramp = hb + (ha - hb) * (i - before) / span
+    # A gap whose far side is lower is a shadow: it lies below the ray that passed over it, and the lower
+    # level reaches back to the edge.
+    inner = np.where(w > 0, stepped, np.where(ha >= hb, ramp, ha))
+    fill = np.where(before < 0, ha, np.where(after >= n, hb, inner))
+    return np.where(known, h, fill)
