@@ -68,6 +68,10 @@ class ClosedLoop:
         self.control_dt = sim.physics.control_dt
         self._per_control = sim.physics.imu_per_control
         self.perception = TerrainPerception(perception)
+        # The chassis centre's world position, read each period for the ideal preview (MjData's buffers never
+        # move; a view kept once saves building one per read).
+        self._chassis = sim.model.body("chassis").id
+        self._xpos = sim.data.xpos
         self.terrain_estimate: tuple[float, float] = (NO_OBSTACLE_DISTANCE, 0.0)
         """The perceived (distance to the next face, its height), m, of the latest step."""
         self.terrain_preview: Array | None = None
@@ -174,8 +178,10 @@ class ClosedLoop:
         if self.perception.spec.exact:
             distance, height = self.terrain_truth()
             # The map's preview at this moment's pose, computed only if a controller reads it.
-            pos = self.sim.chassis_position()
-            preview: Array | MapPreview | None = MapPreview(self.sim.terrain, (pos.item(0), pos.item(1), pos.item(2)))
+            xpos, body = self._xpos, self._chassis
+            preview: Array | MapPreview | None = MapPreview(
+                self.sim.terrain, xpos.item(body, 0), xpos.item(body, 1), xpos.item(body, 2)
+            )
         else:
             distance, height = self.terrain_estimate
             preview = self.terrain_preview

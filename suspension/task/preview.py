@@ -197,14 +197,19 @@ def map_preview(terrain: Terrain, position: Array | Sequence[float]) -> Array:
     return out
 
 
-@dataclass(frozen=True)
 class MapPreview:
-    """The ideal preview of one moment, computed when called (the pose is copied; the map is the terrain's)."""
+    """The ideal preview of one moment, computed when called (the pose is copied; the map is the terrain's).
 
-    terrain: Terrain
-    """The terrain."""
-    position: tuple[float, float, float]
-    """The chassis centre's world position at that moment, m."""
+    A plain class with slots, not a dataclass: the closed loop makes one every control period under ideal
+    perception, where the preview is rarely read, so its construction must cost next to nothing.
+    """
+
+    __slots__ = ("position", "terrain")
+
+    def __init__(self, terrain: Terrain, x: float, y: float, z: float) -> None:
+        """Keep the terrain and the chassis centre's world position ``(x, y, z)``, m."""
+        self.terrain = terrain
+        self.position = (x, y, z)
 
     def __call__(self) -> Array:
         """:func:`map_preview` at the stored pose."""
