@@ -27,6 +27,17 @@ scan's view by the middle and rear wheels' arrival and the wheels spin in the
 stalls: the wheel contact sensing (relocalising the face when a wheel meets
 it, contact-aware odometry; see the module docstring of
 suspension.task.perception) is what holds the later arrivals.
+Terrain preview (:mod:`suspension.task.preview`): on each of the existing
+terrains (the 32 cm step square and yawed 10 deg with a 5 cm edge, the 32 cm
+drop, the 20 cm asymmetric step, the seeded steps, 3 cm rough ground) one
+passive traversal with the Kalman filter in the loop, and per preset and noise
+seed a perception fed the filter's attitude: the preview's RMS error against
+the map, ``perc_profile_rms_err_cm`` exactly as the episode metric computes it
+(over the last 2.5 m of the approach to the first face; on rough ground every
+step), median and worst over seeds; also the preview's own cost per scan (its
+two ray casts and the returns' placement) and per update (map upkeep and query).
+Target: ``lidar`` median <= 1 cm on every terrain.
+
 Exits 1 when a target is missed, 2 on bad arguments.
 
     python benchmarks/perception.py [--seeds 5] [--out table.json]
@@ -45,10 +56,13 @@ from typing import Any
 
 import numpy as np
 
+from suspension.evaluation.metrics import perception_errors
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS
-from suspension.task.loop import ClosedLoop
+from suspension.task import rules
+from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.perception import PRESETS, TerrainPerception
+from suspension.task.preview import map_preview
 from suspension.task.scenario import Scenario
 
 TARGET_PRESET = "lidar"
@@ -59,6 +73,16 @@ RANGE_BINS = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 PAIRS = {"front": (0, 3), "middle": (1, 4), "rear": (2, 5)}
 """Wheel indices of each pair, in the order of suspension.sim.scene.WHEELS."""
 NO_FACE = 50.0
+TARGET_PROFILE_RMS_CM = 1.0
+PROFILE_TERRAINS: dict[str, dict[str, Any]] = {
+    "step 32 cm": {"terrain": "step"},
+    "step 32 cm, yaw 10 deg, edge 5 cm": {"terrain": "step", "face_yaw_deg": 10.0, "edge_radius": 0.05},
+    "drop 32 cm": {"terrain": "drop"},
+    "asymmetric step 20 cm": {"terrain": "asymmetric-step", "step_height": 0.2},
+    "steps up to 25 cm": {"terrain": "steps", "step_height": 0.25},
+    "rough 3 cm RMS": {"terrain": "rough", "roughness": 0.03},
+}
+"""The existing terrains the preview is measured on (Scenario fields)."""
 
 
 @dataclass
@@ -173,6 +197,104 @@ def summarise(r: Run, truth: np.ndarray, moments: dict[str, int]) -> dict[str, A
     out["cost_scan_us"] = float(np.median(r.cost_scan)) if r.cost_scan else math.nan
     out["cost_prop_us"] = float(np.median(r.cost_prop)) if r.cost_prop else math.nan
     return out
+
+
+def _timed(fn: Any, costs: list[float]) -> Any:
+    """``fn`` recording each call's duration, us, into ``costs``."""
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter_ns()
+        out = fn(*args, **kwargs)
+        costs.append((time.perf_counter_ns() - t0) / 1e3)
+        return out
+
+    return call
+
+
+def profile_traverse(terrain: dict[str, Any], seeds: int) -> dict[str, Any]:
+    """One passive traversal of ``terrain`` with a lidar and a stereo perception per seed (Kalman attitude).
+
+    Returns, per preset, the per-seed ``perc_profile_rms_err_cm`` (the episode metric's own function on a
+    trace of this traversal) and the preview's cost per scan and per update, us.
+    """
+    sc = Scenario(**terrain)  # bmi088 IMU and the Kalman filter, ideal perception in the loop itself
+    loop = build_loop(sc, "passive", sc.seed)
+    loop.reset(seed=sc.seed, speed=sc.speed)
+    sim = loop.sim
+    perceptions = {(p, s): TerrainPerception(p) for p in PRESETS if p != "ideal" for s in range(seeds)}
+    scan_cost: dict[str, list[float]] = {p: [] for p, _ in perceptions}
+    update_cost: dict[str, list[float]] = {p: [] for p, _ in perceptions}
+    for (preset, seed), perc in perceptions.items():
+        perc.reset(seed=seed)
+        pm = perc.preview_map
+        pm.scan = _timed(pm.scan, scan_cost[preset])  # type: ignore[method-assign]
+        pm.update = _timed(pm.update, update_cost[preset])  # type: ignore[method-assign]
+    faces = sim.faces()
+    face_x = faces[0].x if faces else None
+    cols: dict[str, list[float]] = {k: [] for k in ("distance_true", "front_axle_x", "middle_axle_x", "rear_axle_x")}
+    errs: dict[tuple[str, int], list[float]] = {k: [] for k in perceptions}
+    finish, cross, dt = sim.finish_x(), None, 0.0
+    for k in range(int(sc.limit() / sc.physics.control_dt)):
+        if k > 0:
+            loop.step(None)
+            dt = sc.physics.control_dt
+        pos = sim.chassis_position()
+        truth = map_preview(sim.terrain, pos)
+        wx = sim.wheel_x()
+        cols["distance_true"].append(face_x - float(pos[0]) if face_x is not None else NO_FACE)
+        for name, (a, b) in zip(("front", "middle", "rear"), PAIRS.values(), strict=True):
+            cols[f"{name}_axle_x"].append(max(wx[a], wx[b]))
+        for key, perc in perceptions.items():
+            perc.update(sim, loop.estimate.pitch, loop.estimate.roll, dt)
+            e = perc.preview_map.preview - truth
+            errs[key].append(math.sqrt(float(np.mean(e * e))))
+        if face_x is not None and cols["front_axle_x"][-1] >= face_x - WHEEL_RADIUS:
+            break  # the approach is over
+        if cross is None and all(x > finish for x in wx):
+            cross = k
+        if cross is not None and k - cross >= rules.SETTLE_TIME / sc.physics.control_dt:
+            break
+    trace = {c: np.array(v) for c, v in cols.items()}
+    trace.update(distance_est=trace["distance_true"], height_est=np.zeros(len(trace["distance_true"])))
+    trace["height_true"] = trace["height_est"]
+    out: dict[str, Any] = {}
+    for preset in scan_cost:
+        rms = [
+            perception_errors({**trace, "profile_err": np.array(errs[(preset, s)])}, face_x)["profile_rms"]
+            for s in range(seeds)
+        ]
+        out[preset] = {
+            "rms_cm": rms,
+            "scan_us": float(np.median(scan_cost[preset])),
+            "update_us": float(np.median(update_cost[preset])),
+        }
+    return out
+
+
+def profile_table(seeds: int) -> tuple[list[dict[str, Any]], list[str]]:
+    """The preview's error on every terrain of :data:`PROFILE_TERRAINS`, printed; (rows, targets missed)."""
+    rows, failures = [], []
+    print(
+        "\nTerrain preview, perc_profile_rms_err_cm (the episode metric: over the last 2.5 m of the approach; "
+        f"rough: every step), Kalman attitude, median over {seeds} seeds [worst]"
+    )
+    print(f"{'terrain':36s} | {'lidar':>15s} | {'stereo':>15s}")
+    costs: dict[str, list[tuple[float, float]]] = {}
+    for name, terrain in PROFILE_TERRAINS.items():
+        res = profile_traverse(terrain, seeds)
+        cells = []
+        for preset, r in res.items():
+            med, worst = float(np.median(r["rms_cm"])), float(np.max(r["rms_cm"]))
+            cells.append(f"{med:6.2f} [{worst:5.2f}]")
+            rows.append({"terrain": name, "preset": preset, "median_cm": med, "worst_cm": worst, **r})
+            costs.setdefault(preset, []).append((r["scan_us"], r["update_us"]))
+            if preset == TARGET_PRESET and not med <= TARGET_PROFILE_RMS_CM:
+                failures.append(f"preview RMS on {name} {med:.2f} cm > {TARGET_PROFILE_RMS_CM:.0f}")
+        print(f"{name:36s} | {cells[0]:>15s} | {cells[1]:>15s}", flush=True)
+    for preset, c in costs.items():
+        scan, upd = np.median([a for a, _ in c]), np.median([b for _, b in c])
+        print(f"preview cost, {preset:6s}: {scan:6.1f} us per scan (its rays and returns), {upd:5.1f} us per update")
+    return rows, failures
 
 
 def _nanmedian(v: list[float]) -> float:
@@ -294,15 +416,18 @@ def main(argv: list[str] | None = None) -> int:
     ideal = next(r for r in table if r["preset"] == "ideal")["median"]
     if any(ideal[k] != 0.0 for k in ("d_front", "h_front", "d_middle", "d_rear", "d_rms_approach")):
         failures.append("ideal preset is not exact")
+    profile_rows, profile_failures = profile_table(args.seeds)
+    failures += profile_failures
     if args.out:
         with open(args.out, "w") as fh:
-            json.dump({"table": table, "moments": moments}, fh, indent=1)
+            json.dump({"table": table, "moments": moments, "preview": profile_rows}, fh, indent=1)
     if failures:
         print("TARGETS MISSED (lidar): " + "; ".join(failures))
         return 1
     print(
         f"targets met (lidar, Kalman attitude: distance RMS <= {100 * TARGET_DISTANCE_RMS:.0f} cm over the approach "
-        f"and over the front, middle and rear arrivals, height <= {100 * TARGET_HEIGHT:.0f} cm at each arrival)"
+        f"and over the front, middle and rear arrivals, height <= {100 * TARGET_HEIGHT:.0f} cm at each arrival; "
+        f"preview RMS <= {TARGET_PROFILE_RMS_CM:.0f} cm on every terrain)"
     )
     return 0
 

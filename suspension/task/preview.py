@@ -90,6 +90,7 @@ from __future__ import annotations
 
 import functools
 import math
+import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -137,6 +138,8 @@ CALIBRATION_GATE = 0.03
 more than this are not one level)."""
 CALIBRATION_GAIN = 0.05
 """Least weight of one scan's range-offset estimate (a running mean over the first 20 scans)."""
+CACHE_MARGIN = 0.3
+"""The filled map is kept this far behind and ahead of the look-ahead points for the next periods, m."""
 FILL_REACH = 2.0
 """How far beyond the last look-ahead point the query looks for the far side of a gap, m (a drop's shadow
 behind an edge 2 m ahead is 1.2 m long for the 32 cm drop)."""
@@ -162,6 +165,8 @@ _SUB = PREVIEW_STEP * ((np.arange(CELL_SAMPLES) + 0.5) / CELL_SAMPLES - 0.5)
 SAMPLE_X: Array = (PREVIEW_X[:, None] + _SUB[None, :]).ravel()
 """Every sample's x ahead of the chassis centre, point-major (``CELL_SAMPLES`` per look-ahead point), m."""
 _SIDE_OF_WHEEL = np.array([0 if w.endswith("left") else 1 for w in WHEELS], dtype=np.intp)
+_SIDE_LIST: list[int] = _SIDE_OF_WHEEL.tolist()
+_SIDE_WHEELS = np.stack([np.flatnonzero(_SIDE_OF_WHEEL == side) for side in (0, 1)])
 _EPS_T = 1e-9
 _RAY_GROUPS = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
 Contacts = tuple[np.ndarray, Array, Array]
@@ -217,6 +222,18 @@ class MapPreview:
 
 
 @dataclass
+class _Filled:
+    """The map around the rover, filled for the queries until it changes (see ``PreviewMapper._refill``)."""
+
+    lo: int  # its first cell
+    top: int  # the last cell a query may read
+    heights: Array  # (2, cells) filled heights
+    known: np.ndarray  # (2,) whether the side has any known cell
+    reg_sum: Array  # (2, cells + 1) prefix sums of the heights of the cells that register zeta
+    reg_count: Array  # (2, cells + 1) prefix counts of those cells
+
+
+@dataclass
 class _PendingScan:
     release_t: float
     t: float
@@ -255,6 +272,7 @@ class PreviewMapper:
         self._edges: list[list[list[float]]] = [[], []]  # per side, located drop edges [s, last seen]
         self._edge_obs: list[list[list[float]]] = [[], []]  # per side, recent drop-edge intervals [lo, hi, t]
         self._view_start = [math.inf, math.inf]  # odometry position of each side's nearest return, latest scan
+        self._cache: _Filled | None = None  # the filled map around the rover
         self.zeta = 0.0
         """The chassis centre's height in the map's vertical frame, m."""
         self._pending: list[_PendingScan] = []
@@ -390,16 +408,17 @@ class PreviewMapper:
 
     def _calibrate(self, pts: Array, u: Array, sides: np.ndarray, wheels: Array, contacts: Contacts) -> None:
         """Update the range offset's estimate from the returns just ahead of the front wheels (module docstring)."""
-        contact = _wheel_contact_points(wheels, contacts)
         lo, hi = CALIBRATION_BAND
-        est = []
-        for side in (0, 1):
-            pts_c = contact[side]
-            if pts_c is None:
+        est: list[float] = []
+        for side, line in enumerate(_side_contacts(wheels, contacts)):
+            if line is None:
                 continue
             # The line through the side's three contact points (least squares), in the level frame.
-            slope, icpt = np.polyfit(pts_c[:, 0], pts_c[:, 1], 1)
-            front = float(pts_c[:, 0].max())
+            x, z = line
+            xm, zm = sum(x) / 3.0, sum(z) / 3.0
+            slope = sum((a - xm) * (b - zm) for a, b in zip(x, z, strict=True)) / sum((a - xm) ** 2 for a in x)
+            icpt = zm - slope * xm
+            front = max(x)
             sel = (sides == side) & (pts[:, 0] > front + lo) & (pts[:, 0] < front + hi)
             if not sel.any():
                 continue
@@ -431,6 +450,7 @@ class PreviewMapper:
     def _release(self, time: float) -> None:
         while self._pending and self._pending[0].release_t <= time + _EPS_T:
             p = self._pending.pop(0)
+            self._cache = None
             idx = self._index(p.s + p.qx)
             z = p.zeta + p.qz
             for side in (0, 1):
@@ -500,83 +520,113 @@ class PreviewMapper:
             self._h[side, lo:hi][empty] = self.zeta + cz
             self._n[side, lo:hi][empty] = 1
             self._seed_cell[side, lo:hi][empty] = True
+            self._cache = None
 
-    def _register(self, s: float, wheels: Array, contacts: Contacts) -> None:
+    def _register(self, s: float, time: float, wheels: Array, contacts: Contacts) -> None:
         """Re-register ``zeta`` from the wheels on near-level ground (module docstring)."""
         wheel, nx, nz = contacts
+        # A dozen contacts at most: Python floats, cheaper here than numpy's per-call overhead.
         cos_max = math.cos(math.radians(REGISTER_MAX_TILT_DEG))
-        found = []
+        half = REGISTER_HALF_WIDTH
+        wl = wheels.tolist()
+        points = []
         for i, ax, az in zip(wheel.tolist(), nx.tolist(), nz.tolist(), strict=True):
-            if az < cos_max:
-                continue
-            cx = float(wheels[i, 0]) - WHEEL_RADIUS * ax
-            cz = float(wheels[i, 2]) - WHEEL_RADIUS * az
-            side = int(_SIDE_OF_WHEEL[i])
-            c = math.floor((s + cx - self._origin) / MAP_CELL)
-            lo, hi = max(c - REGISTER_HALF_WIDTH, 0), c + REGISTER_HALF_WIDTH + 1
-            # Scanned cells only: the seeds are the wheels' own contacts, which would register nothing.
-            cells = slice(lo, hi)
-            known = self._n[side, cells] > 0
-            known &= ~self._seed_cell[side, cells] & (self._ground_w[side, cells] >= self._riser_w[side, cells])
-            if known.any():
-                found.append(float(self._h[side, lo:hi][known].mean()) - cz)
-        if found:
-            zeta = float(np.median(found))
-            if not self._registered:
-                # The first registration against the scans puts the chassis at the scans' level (a range
-                # offset lifts them all alike): the seeds under the rear wheels, in the contacts' frame until
-                # now, move with it, so both halves of the map agree.
-                self._h[self._seed_cell] += zeta - self.zeta
-                self._registered = True
-            self.zeta = zeta
+            if az >= cos_max:
+                cx, cz = wl[i][0] - WHEEL_RADIUS * ax, wl[i][2] - WHEEL_RADIUS * az
+                points.append((_SIDE_LIST[i], math.floor((s + cx - self._origin) / MAP_CELL), cz))
+        if not points:
+            return
+        cells = [c for _, c, _ in points]
+        cache = self._filled(s, time, min(cells) - half, max(cells) + half)
+        last = cache.reg_sum.shape[1] - 1
+        found = []
+        for side, c, cz in points:
+            # The mean height of the contact's registering cells within REGISTER_HALF_WIDTH, from prefix sums.
+            a = min(max(c - half - cache.lo, 0), last)
+            b = min(max(c + half + 1 - cache.lo, 0), last)
+            count = cache.reg_count.item(side, b) - cache.reg_count.item(side, a)
+            if count > 0:
+                found.append((cache.reg_sum.item(side, b) - cache.reg_sum.item(side, a)) / count - cz)
+        if not found:
+            return
+        zeta = statistics.median(found)
+        if not self._registered:
+            # The first registration against the scans puts the chassis at the scans' level (a range offset
+            # lifts them all alike): the seeds under the rear wheels, in the contacts' frame until now, move
+            # with it, so both halves of the map agree.
+            self._h[self._seed_cell] += zeta - self.zeta
+            self._registered = True
+            self._cache = None
+        self.zeta = zeta
+
+    def _refill(self, s: float, time: float) -> None:
+        """Fill the map's unknown cells around the rover now (module docstring's query), for the next queries.
+
+        Computed when the map changes (a scan applied, the seeds written or moved) or the rover leaves the
+        cached stretch: between scans the map stands still, so each period only reads it at its new position.
+        """
+        # Cells behind the map's start (MAP_BEHIND behind where the episode began) read as its first, unknown.
+        lo = max(int(self._index(np.array([s + SAMPLE_X[0] - CACHE_MARGIN]))[0]), 0)
+        top = int(self._index(np.array([s + SAMPLE_X[-1] + CACHE_MARGIN]))[0])
+        # The fill looks past the last cached cell for the next known one (the far side of a gap there).
+        hi = int(self._index(np.array([s + SAMPLE_X[-1] + CACHE_MARGIN + FILL_REACH]))[0]) + 1
+        win = slice(lo, hi)
+        h = self._h[:, win]
+        rw = self._riser_w[:, win]
+        gw = self._ground_w[:, win]
+        wt = self._w_time[:, win]
+        known = (self._n[:, win] > 0) & (gw >= rw)
+        # Within the fan's view a cell the scans have stopped hitting lies below their rays (a drop's shadow,
+        # which odometry drift has moved old returns into): its height has expired. Behind the view, under
+        # the rover, the map remembers.
+        cell_s = self._origin + MAP_CELL * np.arange(lo, hi)
+        in_view = cell_s[None, :] > np.array(self._view_start)[:, None]
+        known &= ~in_view | (wt >= time - STALE_AGE)
+        age = np.exp2((wt - time) / EVIDENCE_HALF_LIFE)
+        riser = rw * age
+        # A lone height between two known neighbours, off both by a riser's step, is a riser return the fan's
+        # order did not flag (its neighbours along the fan were far): evidence of a face, not ground.
+        prev_h, next_h, has_prev, has_next = _neighbours(h, known)
+        lone = known & has_prev & has_next
+        lone &= (np.abs(h - prev_h) > RISER_MIN_DZ) & (np.abs(h - next_h) > RISER_MIN_DZ)
+        known &= ~lone
+        riser = np.where(lone, riser + gw * age, np.where(known, 0.0, riser))
+        for side in (0, 1):
+            for edge_s, _ in self._edges[side]:
+                c = math.floor((edge_s - self._origin) / MAP_CELL) - lo
+                if 0 <= c < hi - lo and not known[side, c]:
+                    riser[side, c] += 1.0
+        # The cells that register zeta: scanned ground, not the seeds (the wheels' own contacts register nothing).
+        reg = known & ~self._seed_cell[:, win]
+        zero = np.zeros((2, 1))
+        self._cache = _Filled(
+            lo,
+            top,
+            _fill(h, known, riser),
+            np.asarray(known.any(axis=1)),
+            np.concatenate([zero, np.cumsum(np.where(reg, h, 0.0), axis=1)], axis=1),
+            np.concatenate([zero, np.cumsum(reg, axis=1)], axis=1),
+        )
+
+    def _filled(self, s: float, time: float, first: int, last: int) -> _Filled:
+        """The filled map, refilled if the map changed or cells ``first..last`` lie outside it."""
+        if self._cache is None or first < self._cache.lo or last > self._cache.top:
+            self._refill(s, time)
+        assert self._cache is not None
+        return self._cache
 
     def _query(self, s: float, time: float, wheels: Array) -> Array:
-        idx = self._index(s + SAMPLE_X)
-        # The fill looks past the last point for the next known cell (the far side of a gap there).
-        lo = int(idx[0])
-        hi = int(self._index(np.array([s + SAMPLE_X[-1] + FILL_REACH]))[0]) + 1
-        out = np.empty((2, PREVIEW_POINTS))
-        for side in (0, 1):
-            win = slice(max(lo, 0), hi)
-            h = self._h[side, win]
-            rw = self._riser_w[side, win]
-            known = (self._n[side, win] > 0) & (self._ground_w[side, win] >= rw)
-            # Within the fan's view a cell the scans have stopped hitting lies below their rays (a drop's
-            # shadow, which odometry drift has moved old returns into): its height has expired. Behind the
-            # view, under the rover, the map remembers.
-            in_view = self._origin + MAP_CELL * np.arange(max(lo, 0), hi) > self._view_start[side]
-            known &= ~in_view | (self._w_time[side, win] >= time - STALE_AGE)
-            age = np.exp2((self._w_time[side, win] - time) / EVIDENCE_HALF_LIFE)
-            riser = rw * age
-            # A lone height between two known neighbours, off both by a riser's step, is a riser return the
-            # fan's order did not flag (its neighbours along the fan were far): evidence of a face, not ground.
-            k = np.flatnonzero(known)
-            if len(k) >= 3:
-                hk = h[k]
-                lone = np.zeros(len(k), dtype=bool)
-                lone[1:-1] = (np.abs(hk[1:-1] - hk[:-2]) > RISER_MIN_DZ) & (np.abs(hk[1:-1] - hk[2:]) > RISER_MIN_DZ)
-                if lone.any():
-                    cells = k[lone]
-                    known[cells] = False
-                    riser[cells] += self._ground_w[side, win][cells] * age[cells]
-            for edge_s, _ in self._edges[side]:
-                c = math.floor((edge_s - self._origin) / MAP_CELL) - max(lo, 0)
-                if 0 <= c < len(riser) and not known[c]:
-                    riser[c] += 1.0
-            if lo < 0:  # behind the map's start: unknown
-                h = np.concatenate([np.zeros(-lo), h])
-                riser = np.concatenate([np.zeros(-lo), riser])
-                known = np.concatenate([np.zeros(-lo, dtype=bool), known])
-            filled = _fill(h, known, np.where(known, 0.0, riser))
-            if filled is None:
-                # Nothing known yet (no wheel has touched down since reset): the ground under the wheels,
-                # their centres minus a radius, is all the rover knows.
-                on = _SIDE_OF_WHEEL == side
-                order = np.argsort(wheels[on, 0])
-                g = np.interp(SAMPLE_X, wheels[on, 0][order], wheels[on, 2][order] - WHEEL_RADIUS)
-                out[side] = g.reshape(PREVIEW_POINTS, CELL_SAMPLES).mean(axis=1)
-                continue
-            out[side] = filled[idx - lo].reshape(PREVIEW_POINTS, CELL_SAMPLES).mean(axis=1) - self.zeta
+        idx = np.maximum(self._index(s + SAMPLE_X), 0)
+        cache = self._filled(s, time, int(idx[0]), int(idx[-1]))
+        lo, filled, known = cache.lo, cache.heights, cache.known
+        out = filled[:, idx - lo].reshape(2, PREVIEW_POINTS, CELL_SAMPLES).mean(axis=2) - self.zeta
+        for side in np.flatnonzero(~known).tolist():
+            # Nothing known yet (no wheel has touched down since reset): the ground under the wheels, their
+            # centres minus a radius, is all the rover knows.
+            x, z = wheels[_SIDE_WHEELS[side], 0], wheels[_SIDE_WHEELS[side], 2] - WHEEL_RADIUS
+            order = np.argsort(x)
+            g = np.interp(SAMPLE_X, x[order], z[order])
+            out[side] = g.reshape(PREVIEW_POINTS, CELL_SAMPLES).mean(axis=1)
         return out
 
     def update(self, s: float, time: float, wheels: Array, contacts: Contacts | None) -> Array:
@@ -592,34 +642,36 @@ class PreviewMapper:
             self._seed(s, wheels, contacts)
         self._release(time)
         if contacts is not None:
-            self._register(s, wheels, contacts)
+            self._register(s, time, wheels, contacts)
         self.preview = self._query(s, time, wheels)
         return self.preview
 
 
-def _wheel_contact_points(wheels: Array, contacts: Contacts) -> list[Array | None]:
-    """Per side, the (x, z) contact points of its three wheels, or None unless all three stand on one level.
+def _side_contacts(wheels: Array, contacts: Contacts) -> list[tuple[list[float], list[float]] | None]:
+    """Per side, its three wheels' contact points (their x, their z), or None unless they stand on one level.
 
-    One level: every contact's normal within :data:`REGISTER_MAX_TILT_DEG` of vertical and the three heights
-    within ``CALIBRATION_GATE``; a wheel with several contacts gives their mean.
+    One level: each of the three wheels touches, every contact's normal within :data:`REGISTER_MAX_TILT_DEG`
+    of vertical, and their heights within ``CALIBRATION_GATE``; a wheel with several contacts gives their mean.
     """
     wheel, nx, nz = contacts
     cos_max = math.cos(math.radians(REGISTER_MAX_TILT_DEG))
-    out: list[Array | None] = []
-    for side in (0, 1):
-        pts = []
-        for i in np.flatnonzero(_SIDE_OF_WHEEL == side).tolist():
-            on = wheel == i
-            if not on.any() or float(nz[on].min()) < cos_max:
-                break
-            pts.append(
-                (
-                    float(wheels[i, 0]) - WHEEL_RADIUS * float(nx[on].mean()),
-                    float(wheels[i, 2]) - WHEEL_RADIUS * float(nz[on].mean()),
-                )
-            )
-        arr = np.array(pts) if len(pts) == 3 else None
-        out.append(arr if arr is not None and float(np.ptp(arr[:, 1])) < CALIBRATION_GATE else None)
+    # A dozen contacts at most: Python floats, cheaper here than numpy's per-call overhead.
+    sums = [[0, 0.0, 0.0, True] for _ in WHEELS]  # contacts, sum of nx, sum of nz, all near-level
+    for i, ax, az in zip(wheel.tolist(), nx.tolist(), nz.tolist(), strict=True):
+        acc = sums[i]
+        acc[0] += 1
+        acc[1] += ax
+        acc[2] += az
+        acc[3] = acc[3] and az >= cos_max
+    wl = wheels.tolist()
+    out: list[tuple[list[float], list[float]] | None] = []
+    for members in _SIDE_WHEELS.tolist():
+        if not all(sums[i][0] and sums[i][3] for i in members):
+            out.append(None)
+            continue
+        xs = [wl[i][0] - WHEEL_RADIUS * sums[i][1] / sums[i][0] for i in members]
+        zs = [wl[i][2] - WHEEL_RADIUS * sums[i][2] / sums[i][0] for i in members]
+        out.append((xs, zs) if max(zs) - min(zs) < CALIBRATION_GATE else None)
     return out
 
 
@@ -674,38 +726,47 @@ def _drop_intervals(x: Array, z: Array, sensor: tuple[float, float]) -> tuple[Ar
     return x[drop], np.clip(x_cross, x[drop], x1)
 
 
-def _fill(h: Array, known: np.ndarray, riser: Array) -> Array | None:
-    """``h`` with its unknown cells filled (module docstring's query); None if no cell is known.
+def _neighbours(h: Array, known: np.ndarray) -> tuple[Array, Array, np.ndarray, np.ndarray]:
+    """Per row, each cell's nearest known cell strictly before and strictly after it: (their heights, whether)."""
+    n = h.shape[1]
+    i = np.broadcast_to(np.arange(n), h.shape)
+    upto = np.maximum.accumulate(np.where(known, i, -1), axis=1)
+    fromon = np.minimum.accumulate(np.where(known, i, n)[:, ::-1], axis=1)[:, ::-1]
+    before = np.concatenate([np.full((h.shape[0], 1), -1), upto[:, :-1]], axis=1)
+    after = np.concatenate([fromon[:, 1:], np.full((h.shape[0], 1), n)], axis=1)
+    hb = np.take_along_axis(h, np.maximum(before, 0), axis=1)
+    ha = np.take_along_axis(h, np.minimum(after, n - 1), axis=1)
+    return hb, ha, before >= 0, after < n
+
+
+def _fill(h: Array, known: np.ndarray, riser: Array) -> Array:
+    """``h`` (one row per side) with its unknown cells filled (module docstring's query).
 
     Args:
         h: Cell heights (meaningful where ``known``).
         known: Cells with a ground height.
-        riser: Riser evidence of each unknown cell (its share of riser returns; 0 where known).
+        riser: Riser evidence of each unknown cell (its riser and drop-edge evidence; 0 where known).
     """
-    if known.all():
-        return h
-    if not known.any():
-        return None
-    n = len(h)
-    i = np.arange(n)
-    before = np.maximum.accumulate(np.where(known, i, -1))
-    after = np.minimum.accumulate(np.where(known, i, n)[::-1])[::-1]
-    hb = h[np.maximum(before, 0)]
-    ha = h[np.minimum(after, n - 1)]
-    # A gap whose far side is no lower: the ground between rises somewhere. Where risers were seen in it,
-    # the face stands at their (evidence-weighted) mean cell: the near level up to it, the far level after,
-    # the cell holding it split in proportion. With none seen it rose between two sparse returns: interpolate.
-    cw = np.concatenate([[0.0], np.cumsum(riser)])
-    cx = np.concatenate([[0.0], np.cumsum(riser * i)])
+    rows, n = h.shape
+    i = np.broadcast_to(np.arange(n), h.shape)
+    before = np.maximum.accumulate(np.where(known, i, -1), axis=1)
+    after = np.minimum.accumulate(np.where(known, i, n)[:, ::-1], axis=1)[:, ::-1]
+    hb = np.take_along_axis(h, np.maximum(before, 0), axis=1)
+    ha = np.take_along_axis(h, np.minimum(after, n - 1), axis=1)
+    # A gap with riser (or drop-edge) evidence: the face stands at the evidence-weighted mean cell, the near
+    # level up to it, the far level after, the cell holding it split in proportion. Without evidence, a gap
+    # whose far side is no lower rose somewhere between two sparse returns: interpolate; one whose far side
+    # is lower is a shadow, below the ray that passed over it: the lower level reaches back to the edge.
+    zero = np.zeros((rows, 1))
+    cw = np.concatenate([zero, np.cumsum(riser, axis=1)], axis=1)
+    cx = np.concatenate([zero, np.cumsum(riser * i, axis=1)], axis=1)
     b0, a0 = np.maximum(before + 1, 0), np.minimum(after, n)
-    w = cw[a0] - cw[b0]
-    face = np.where(w > 0, (cx[a0] - cx[b0]) / np.where(w > 0, w, 1.0), 0.0)  # cell index of the riser
+    w = np.take_along_axis(cw, a0, axis=1) - np.take_along_axis(cw, b0, axis=1)
+    wx = np.take_along_axis(cx, a0, axis=1) - np.take_along_axis(cx, b0, axis=1)
+    face = np.where(w > 0, wx / np.where(w > 0, w, 1.0), 0.0)  # cell index of the face
     beyond = np.clip(i + 0.5 - face, 0.0, 1.0)  # the share of the cell past the face
     stepped = hb + (ha - hb) * beyond
-    span = np.maximum(after - before, 1)
-    ramp = hb + (ha - hb) * (i - before) / span
-    # A gap whose far side is lower is a shadow: it lies below the ray that passed over it, and the lower
-    # level reaches back to the edge.
+    ramp = hb + (ha - hb) * (i - before) / np.maximum(after - before, 1)
     inner = np.where(w > 0, stepped, np.where(ha >= hb, ramp, ha))
     fill = np.where(before < 0, ha, np.where(after >= n, hb, inner))
     return np.where(known, h, fill)
