@@ -167,6 +167,43 @@ slip of a few % is left to the physics, which produces it), sensor mount
 pitch error ``N(0, 0.1 deg)`` per episode (the residual after calibration; an
 uncalibrated mount adds 0.5-2 deg: marked (mem) in sensors.md, so a plausible
 figure, not an authoritative one), smallest reported face 8 cm.
+
+**Terrain preview** (``Observation.preview``, :mod:`suspension.task.preview`,
+which has its equations). Per side, the mean ground height over 0.1 m cells at
+28 look-ahead points, -0.7 to 2.0 m ahead of the chassis centre, relative to the
+chassis centre's height. ``ideal``: the map at the true pose. ``lidar`` and
+``stereo``: each scan also takes, per side, the sensor's returns along that
+wheel track (per beam, the column at which it meets the track: two casts, the
+second aimed by the first's ranges), with this preset's noise model, range
+offset, scale error and mount error (per-ray noise from the preview's own
+random stream: the distance and height above do not move by a bit). The
+returns, levelled by the estimated attitude, go into a per-side elevation map
+in the odometry frame (2 cm cells) that remembers the ground under the rover,
+registered vertically every period to the wheels' contact points; the range
+offset is calibrated against the ground under the wheels; returns on a riser
+locate a face instead of giving a height, and a drop's hidden edge is placed
+between the last return on top and where the next ray passes the top's level.
+Error, ``perc_profile_rms_err_cm`` (RMS over both sides' points and the last
+2.5 m of the approach; rough ground: every step), passive, Kalman attitude,
+median over 5 seeds [worst] (``benchmarks/perception.py``):
+
+=================================== ============= =============
+terrain                             lidar, cm     stereo, cm
+=================================== ============= =============
+step 32 cm                          0.59 [0.75]   1.54 [1.78]
+step 32 cm, yaw 10 deg, edge 5 cm   0.59 [0.75]   1.19 [1.40]
+drop 32 cm                          1.04 [1.56]   2.83 [4.40]
+asymmetric step 20 cm               0.39 [0.50]   0.59 [0.82]
+steps up to 25 cm                   0.33 [0.42]   0.35 [0.39]
+rough 3 cm RMS                      0.70 [0.91]   0.82 [0.87]
+=================================== ============= =============
+
+The faces dominate: a face placed 1 cm off moves its 0.1 m cell by a tenth of
+its height (3.2 cm on the 32 cm step). A drop's edge is hidden from above and
+placed only to within the fan's spacing there (15-20 cm along the ground at 2 m
+for the lidar), so the drop misses the 1 cm target; the stereo's range noise
+(2.7 cm at 2 m) blurs risers and edges alike. On flat ground far from any face
+the lidar's preview is within 0.3-0.4 cm RMS.
 """
 
 from __future__ import annotations

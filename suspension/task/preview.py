@@ -26,64 +26,106 @@ by ``h`` or nothing.
 **Ideal** (``perception ideal``): ``P`` from the map at the true pose, computed
 only when a controller reads it (:class:`MapPreview`).
 
-**Sensed** (``lidar``, ``stereo``: :class:`PreviewMapper`). Every scan of the
-terrain sensor (the same beams, rate, latency and noise as the face scan of
-:mod:`suspension.task.perception`) also casts, per side, one ray per beam at the
-azimuth ``alpha_b`` at which that beam meets the side's wheel track on flat
-ground at rest:
+**Sensed** (``lidar``, ``stereo``: :class:`PreviewMapper`, driven by the
+perception's update, which owns the odometry, the wheels' kinematics and
+contacts, and the sensor's per-episode errors). Every scan of the terrain
+sensor (the face scan's beams, rate and latency) also casts, per side, one ray
+per beam at the azimuth at which that beam meets the side's wheel track. A
+spinning lidar fires every beam at every azimuth and a depth camera's row has
+every column, so this selects returns of the real sensor rather than adding a
+sensor. The first pass aims at flat ground at rest,
 
-    rho_b = H / tan(-e_b),   alpha_b = asin(w / rho_b)   (beams with rho_b <= 1.02 w: none),
+    rho_b = H / tan(-e_b),   sin(alpha_b) = w / rho_b    (beams with rho_b <= 1.02 w: none),
 
-with ``H`` = :data:`AIM_HEIGHT` the sensor's height over flat ground (a
-spinning lidar fires every beam at every azimuth; a depth camera's column is a
-row of pixels). The rover's own wheels occlude these rays (a hit on a rover
-body is no return). Ranges are corrupted as the face scan's are, with that
-scan's per-episode scale error, offset and mount pitch, and fresh per-ray noise
-and dropout from the preview's own random stream (the face scan's draws are
-untouched). Returns are placed along their nominal directions and levelled by the
-estimated attitude (``q = R_y(-p) R_x(phi) (s + r u)``, as the face scan's are).
+``H`` = :data:`AIM_HEIGHT`; a raised or rolled surface moves a return off its
+track (the riser of a 32 cm step by a third of ``w``), so the second pass,
+whose returns are kept, takes the column at which the first return's range
+``r_b`` meets the track in the level frame:
+
+    sin(alpha_b) = ((sigma_i w - s_y) / r_b + sin(phi) sin(e_b)) / (cos(phi) cos(e_b)),
+
+``s_y`` the sensor's lateral position in the level frame and ``phi`` the
+estimated roll. The rover's own wheels (their collision capsules) occlude the
+rays: a hit on a rover body is no return. Each range carries the face scan's
+noise model, ``r (1 + k) + b + sigma(r) n``, with that scan's per-episode
+``k``, ``b`` and mount pitch, and per-ray noise ``n`` and dropout from the
+preview's own random stream (seeded from the episode's scan seed, spawn key
+:data:`PREVIEW_STREAM`: the face scan's draws are untouched). Returns are placed
+along their nominal directions, their range less the estimated offset ``b^``,
+and levelled by the estimated attitude, ``q = R_y(-p) R_x(phi) (s + (r - b^) u)``,
+as the face scan's are.
+
+*Range offset.* ``b`` (up to 2 cm for the lidar) would lift steep returns by up
+to ``b`` and shift faces by ``b cos(e)``; the rover calibrates it against its own
+wheels. When a side's three wheels stand on one level (every contact within
+:data:`REGISTER_MAX_TILT_DEG` of level, heights within ``CALIBRATION_GATE``), the
+returns :data:`CALIBRATION_BAND` ahead of its front contact lie on the line
+``z = a + c x`` through the three contact points, so each return within the
+gate off it gives a residual offset ``d / (u_z - c u_x)`` (``d`` its height off
+the line); ``b^`` moves by the median of a scan's residuals with weight
+``max(1 / n, CALIBRATION_GAIN)`` (``n`` the scans that calibrated).
+
+*Risers and drop edges.* Along one side's fan (near to far) a return whose
+height differs from a neighbour's by more than :data:`RISER_MIN_DZ` and more than
+their horizontal separation is on a riser: its height is not the ground's at its
+x, so it is kept as evidence of a face, not as a height. A return more than
+:data:`RISER_MIN_DZ` below the one before it means the ray to it passed over an
+edge: the edge lies between the last near return ``x_i`` and ``x_c``, where that
+ray descends to the near level (the median of the last three near returns). The
+intervals of the scans of the last :data:`EDGE_WINDOW` that overlap are combined:
+the edge is the middle of the stretch most of them cover.
 
 *The map.* Per side, a 1-D elevation map along the odometry's distance ``s``
-in cells of :data:`MAP_CELL` (2 cm). A return ``q`` from a scan taken at
+in cells of :data:`MAP_CELL` (2 cm). A ground return from a scan taken at
 odometry ``s_k`` with the chassis at height ``zeta_k`` in the map's vertical
-frame lands in the cell of ``s_k + q_x`` with height ``zeta_k + q_z``; it is
-applied ``latency_s`` after the scan (time-stamped, like the face scan). Each
-cell keeps a recency-weighted mean, per scan ``m <- m + a (mean of the scan's
-returns in it - m)``, ``a = max(1 / n, ALPHA)`` (``n`` the scans that have hit it):
-a plain mean over its first scans, then about the last ``1 / ALPHA`` (4), so a
-face seen again from nearer (and by less drifted odometry) moves to where the
-latest scans put it. The wheels' own contacts start the map: at the first update
-each wheel centre minus a wheel radius (the rover powers up on its wheels) fills
-the cells within :data:`SEED_HALF_WIDTH` of it; nothing else the wheels feel is
-written into the map.
+frame lands in the cell of ``s_k + q_x`` with height ``zeta_k + q_z``, applied
+``latency_s`` after the scan (time-stamped, like the face scan). Each cell keeps
+a recency-weighted mean, per scan ``m <- m + a (mean of the scan's ground returns
+in it - m)``, ``a = max(1 / n, ALPHA)``, and counts of ground and riser returns
+that halve every :data:`EVIDENCE_HALF_LIFE`; a cell whose riser count exceeds its
+ground count has no height. A cell in the fan's view (beyond the latest scan's
+nearest return) that no scan has hit for :data:`STALE_AGE` has expired: it lies
+below the rays now (a drop's shadow, into which odometry drift has carried old
+returns). Behind the view, under the rover, the map remembers. The wheels start
+it: a wheel's first contact fills the still unknown cells within
+:data:`SEED_HALF_WIDTH` of its contact point (the rover powers up on its wheels,
+and the fan never sees the ground under the rear ones).
 
 *The vertical frame.* ``zeta`` (the chassis centre's height in the map) is
-re-registered every control period from the wheels on near-level ground
-(contact normal within :data:`REGISTER_MAX_TILT_DEG` of vertical): a wheel's
-contact point ``c`` (its centre minus a wheel radius along the contact normal,
-forward kinematics levelled by the estimated attitude) lies on the ground the map
-holds, so ``zeta_i = mean(map near s + c_x) - c_z`` and ``zeta`` is their median.
-Registration needs no integration of vertical motion, and a constant error of
-the map's heights cancels between the cells under the wheels and those ahead.
+re-registered every control period from the wheels on near-level ground: a
+wheel's contact point ``c`` (its centre minus a wheel radius along the contact
+normal: forward kinematics and contact sensing, levelled by the estimated
+attitude) lies on the ground the map holds, so ``zeta_i = mean(scanned cells
+within 4 cm of s + c_x) - c_z`` and ``zeta`` is their median. Registration
+integrates no vertical motion, so it does not drift with time, and a constant
+error of the scans' heights cancels between the cells under the wheels and those
+ahead. At the first registration the seeds move with ``zeta``, so both halves
+of the map agree.
 
-*The query.* Each period, ``P[i, k]`` is the mean over the cell's ``S`` map cells
-at ``s + x_k + delta_j`` minus ``zeta``. A map cell no return has hit yet takes
-the lower of the nearest known cells before and after it (the nearest one when
-only one side is known): an occluded cell lies below the ray that passed over it,
-so the far side of a drop's edge reads the lower level up to the edge, not a ramp.
+*The query.* ``P[i, k]`` is the mean of the map at ``s + x_k + delta_j`` over
+the cell's ``S`` samples, minus ``zeta``. A cell without a height is filled from
+the nearest cells with one, ``h_b`` before and ``h_a`` after: with riser or
+drop-edge evidence between them, the face stands at the evidence-weighted mean
+cell (``h_b`` up to it, ``h_a`` after, the cell holding it split in proportion);
+without, a gap whose far side is no lower rose somewhere between two sparse
+returns (interpolated), and one whose far side is lower is a shadow, below the
+ray that passed over it (``h_a`` back to the edge). The fill looks
+:data:`FILL_REACH` beyond the last point for ``h_a`` (a drop's shadow is long).
+It is computed when the map changes (a scan applied) and kept between scans;
+each period reads it at the new ``s`` and subtracts the new ``zeta``.
 
-**Error model** (what moves ``P`` from the truth, to first order). An
-attitude error ``delta`` tilts the points about the chassis: ``x_k delta``
-(1.7 cm at 2 m for 0.5 deg; the wheels' registration is tilted alike, so
-``delta`` acts about the wheels' mean x, near 0). A range offset ``b`` lifts a
-return by ``b sin(-e)``, the steep beams more than the shallow ones, so
-``zeta``'s registration (against cells last seen by steep beams) leaves
-``b (sin(-e_near) - sin(-e))`` at a far point; the same ``b`` moves a face along
-the track by ``b cos(e)``. Odometry scale error ``k`` misplaces a cell by ``k``
-times the distance driven since the scans that wrote it (1.5 cm for 1 % over
-1.5 m; the recency weighting keeps that distance short ahead of the rover).
-Measured figures: ``benchmarks/perception.py`` and the module docstring of
-:mod:`suspension.task.perception`.
+**Error model** (to first order). An attitude error ``delta`` tilts the points
+about the chassis by ``x delta`` (1.7 cm at 2 m for 0.5 deg); the wheels'
+registration is tilted alike, so it acts about the wheels' mean x. The residual
+range offset ``b - b^`` lifts a return by ``(b - b^) sin(-e)``; the range noise
+``sigma(r)`` (1.6 cm at 2 m for the lidar, 2.7 cm for the stereo) places a
+riser's returns ``sigma cos(e)`` off it, and the fan's spacing at 2 m (15-20 cm
+along the ground for the lidar) bounds how well an unseen drop edge is placed.
+Odometry scale error ``k`` misplaces a cell by ``k`` times the distance driven
+since the scans that wrote it (1.5 cm for 1 % over 1.5 m). A face located ``e``
+off moves its cell by ``h e / 0.1``: on the 32 cm step 1 cm of face error is
+3.2 cm in one cell of 28, so the faces dominate the RMS. Measured figures: the
+module docstring of :mod:`suspension.task.perception` and ``benchmarks/perception.py``.
 """
 
 from __future__ import annotations
@@ -678,13 +720,16 @@ def _side_contacts(wheels: Array, contacts: Contacts) -> list[tuple[list[float],
 def _riser_returns(x: Array, z: Array) -> np.ndarray:
     """Which returns of one side's fan (in fan order, near to far) lie on a riser, not on the ground.
 
-    A return is on a riser when its height differs from a neighbour's along the fan by more than
-    :data:`RISER_MIN_DZ` and by more than their horizontal separation (a surface steeper than 45 deg).
+    A return is on a riser when the next one along the fan is higher by more than :data:`RISER_MIN_DZ` and
+    by more than their horizontal separation (a surface steeper than 45 deg, facing the sensor), or the one
+    before it lower by as much.
     """
     out = np.zeros(len(x), dtype=bool)
     if len(x) < 2:
         return out
-    dz = np.abs(np.diff(z))
+    # Climbing only: a riser facing the sensor rises along the fan; one facing away (a drop's) is never seen,
+    # and the jump down past a drop's edge is a shadow, not a riser.
+    dz = np.diff(z)
     steep = (dz > RISER_MIN_DZ) & (dz > np.abs(np.diff(x)))
     out[:-1] |= steep
     out[1:] |= steep
