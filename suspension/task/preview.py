@@ -39,8 +39,11 @@ sensor. The first pass aims at flat ground at rest,
 
 ``H`` = :data:`AIM_HEIGHT`; a raised or rolled surface moves a return off its
 track (the riser of a 32 cm step by a third of ``w``), so the second pass,
-whose returns are kept, takes the column at which the first return's range
-``r_b`` meets the track in the level frame:
+whose returns are kept, takes for each beam whose first return is nearer than
+flat ground (a raised surface) the column at which that range ``r_b`` meets the
+track in the level frame (a ray that passed over a drop's edge keeps its
+column, so that where it passes the near level, the edge's bound, stays on the
+track; re-aimed, it put the bound 5 cm long on average and the edge 2 cm):
 
     sin(alpha_b) = ((sigma_i w - s_y) / r_b + sin(phi) sin(e_b)) / (cos(phi) cos(e_b)),
 
@@ -392,7 +395,9 @@ class PreviewMapper:
         side_y = np.where(sides == 0, 1.0, -1.0) * track_half()
         rr = np.where(ok, r, 1.0)
         sin_a = ((side_y - site_level[1]) / rr + sr * sin_e) / (cr * cos_e)
-        aim = ok & (np.abs(sin_a) < 0.99)
+        # Only returns nearer than flat ground (a raised surface) are re-aimed: a ray that passed over a drop's
+        # edge keeps its column, so where it passes the near level stays on the track (the edge's bound).
+        aim = ok & (np.abs(sin_a) < 0.99) & (rr < AIM_HEIGHT / np.maximum(-sin_e, 1e-6))
         aimed = nominal.copy()
         cos_a = np.sqrt(1.0 - np.minimum(sin_a[aim] ** 2, 1.0))
         aimed[aim] = np.stack([cos_e[aim] * cos_a, cos_e[aim] * sin_a[aim], sin_e[aim]], axis=1)
