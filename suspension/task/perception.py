@@ -190,20 +190,21 @@ median over 5 seeds [worst] (``benchmarks/perception.py``):
 =================================== ============= =============
 terrain                             lidar, cm     stereo, cm
 =================================== ============= =============
-step 32 cm                          0.59 [0.75]   1.54 [1.78]
-step 32 cm, yaw 10 deg, edge 5 cm   0.59 [0.75]   1.19 [1.40]
-drop 32 cm                          1.04 [1.56]   2.83 [4.40]
-asymmetric step 20 cm               0.39 [0.50]   0.59 [0.82]
+step 32 cm                          0.63 [0.75]   1.43 [1.74]
+step 32 cm, yaw 10 deg, edge 5 cm   0.59 [0.75]   1.23 [1.40]
+drop 32 cm                          0.96 [1.11]   2.63 [4.04]
+asymmetric step 20 cm               0.39 [0.49]   0.58 [0.83]
 steps up to 25 cm                   0.33 [0.42]   0.35 [0.39]
-rough 3 cm RMS                      0.70 [0.91]   0.82 [0.87]
+rough 3 cm RMS                      0.71 [0.93]   0.84 [0.87]
 =================================== ============= =============
 
 The faces dominate: a face placed 1 cm off moves its 0.1 m cell by a tenth of
 its height (3.2 cm on the 32 cm step). A drop's edge is hidden from above and
-placed only to within the fan's spacing there (15-20 cm along the ground at 2 m
-for the lidar), so the drop misses the 1 cm target; the stereo's range noise
-(2.7 cm at 2 m) blurs risers and edges alike. On flat ground far from any face
-the lidar's preview is within 0.3-0.4 cm RMS.
+bounded only by the fan's spacing there (15-20 cm along the ground at 2 m for
+the lidar), so the drop is the lidar's worst terrain, just within the 1 cm
+target (its worst seed is not); the stereo's range noise (2.7 cm at 2 m) blurs
+risers and edges alike and misses it on the steps and the drop. On flat ground
+far from any face the lidar's preview is within 0.3-0.4 cm RMS.
 """
 
 from __future__ import annotations
