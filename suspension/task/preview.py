@@ -52,7 +52,7 @@ estimated roll. The rover's own wheels (their collision capsules) occlude the
 rays: a hit on a rover body is no return. Each range carries the face scan's
 noise model, ``r (1 + k) + b + sigma(r) n``, with that scan's per-episode
 ``k``, ``b`` and mount pitch, and per-ray noise ``n`` and dropout from the
-preview's own random stream (seeded from the episode's scan seed, spawn key
+preview's own random stream (seeded with the episode's scan seed and
 :data:`PREVIEW_STREAM`: the face scan's draws are untouched). Returns are placed
 along their nominal directions, their range less the estimated offset ``b^``,
 and levelled by the estimated attitude, ``q = R_y(-p) R_x(phi) (s + (r - b^) u)``,
@@ -204,7 +204,8 @@ RISER_MIN_DZ = 0.03
 """Least height change between neighbouring returns along a fan for them to be a riser's, m (3 sigma of the
 lidar's vertical noise between two returns)."""
 PREVIEW_STREAM = 0x5052
-"""Spawn key of the preview's random stream, so its draws never come from the face scan's generator."""
+"""The preview's generator is seeded with ``[scan seed, PREVIEW_STREAM]``: its own stream, so its draws never come
+from (or shift) the face scan's generator, seeded with the scan seed alone."""
 
 _SUB = PREVIEW_STEP * ((np.arange(CELL_SAMPLES) + 0.5) / CELL_SAMPLES - 0.5)
 SAMPLE_X: Array = (PREVIEW_X[:, None] + _SUB[None, :]).ravel()
