@@ -505,24 +505,34 @@ class PreviewMapper:
                 sel = np.flatnonzero((idx >= 0) & (p.side == side))
                 if not len(sel):
                     continue
-                riser = _riser_returns(p.qx[sel], p.qz[sel])
-                lo_x, hi_x = _drop_intervals(p.qx[sel], p.qz[sel], p.sensor)
+                qx, qz, c = p.qx[sel], p.qz[sel], idx[sel]
+                riser = _riser_returns(qx, qz)
+                lo_x, hi_x = _drop_intervals(qx, qz, p.sensor)
                 self._track_edges(side, p.s + lo_x - EDGE_PAD, p.s + hi_x + EDGE_PAD, p.t)
-                cells, inv = np.unique(idx[sel], return_inverse=True)
+                # Per cell sums by bincount over the cells' offsets (the returns in fan order, as np.unique's
+                # inverse would add them, without its sort).
+                base = int(c.min())
+                off = c - base
+                count = np.bincount(off)
+                hit = np.flatnonzero(count)
+                cells = hit + base
                 # Every cell a return fell in: its ground and riser returns, counts that halve every
                 # EVIDENCE_HALF_LIFE (old evidence, carried by drifting odometry, yields to new).
                 decay = np.exp2((self._w_time[side, cells] - p.t) / EVIDENCE_HALF_LIFE)
-                n_riser = np.bincount(inv, weights=riser.astype(float))
+                n_riser = np.bincount(off, weights=riser.astype(float), minlength=len(count))[hit]
                 self._riser_w[side, cells] = self._riser_w[side, cells] * decay + n_riser
-                self._ground_w[side, cells] = self._ground_w[side, cells] * decay + np.bincount(inv) - n_riser
+                self._ground_w[side, cells] = self._ground_w[side, cells] * decay + count[hit] - n_riser
                 self._w_time[side, cells] = p.t
+                self._view_start[side] = p.s + float(qx.min())
                 # The ground returns only are heights (a riser return's height is not the ground's at its x).
-                self._view_start[side] = p.s + float(p.qx[sel].min())
                 ground = ~riser
                 if not ground.any():
                     continue
-                cells, inv = np.unique(idx[sel][ground], return_inverse=True)
-                mean = np.bincount(inv, weights=z[sel][ground]) / np.bincount(inv)
+                off_g = off[ground]
+                count_g = np.bincount(off_g, minlength=len(count))
+                hit = np.flatnonzero(count_g)
+                mean = np.bincount(off_g, weights=z[sel][ground], minlength=len(count))[hit] / count_g[hit]
+                cells = hit + base
                 self._seed_cell[side, cells] = False
                 n = self._n[side, cells] + 1
                 a = np.maximum(1.0 / n, ALPHA)
