@@ -205,6 +205,13 @@ the lidar), so the drop is the lidar's worst terrain, just within the 1 cm
 target (its worst seed is not); the stereo's range noise (2.7 cm at 2 m) blurs
 risers and edges alike and misses it on the steps and the drop. On flat ground
 far from any face the lidar's preview is within 0.3-0.4 cm RMS.
+
+Cost (CPU time on the shared 2-core machine, load average 3-4, so about twice
+an idle machine's): about 1.5 ms per scan (its two casts and the returns' levelling
+0.6 ms, the map's update 0.4 ms, refilling the map around the rover 0.55 ms) and
+0.1 ms per control period (registration and query), which takes a lidar closed-loop
+step from about 0.73 to 1.1 ms. Under ``ideal`` the preview costs nothing until
+read (one small object per period, +0.6 us).
 """
 
 from __future__ import annotations
