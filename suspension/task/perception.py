@@ -167,6 +167,51 @@ slip of a few % is left to the physics, which produces it), sensor mount
 pitch error ``N(0, 0.1 deg)`` per episode (the residual after calibration; an
 uncalibrated mount adds 0.5-2 deg: marked (mem) in sensors.md, so a plausible
 figure, not an authoritative one), smallest reported face 8 cm.
+
+**Terrain preview** (``Observation.preview``, :mod:`suspension.task.preview`,
+which has its equations). Per side, the mean ground height over 0.1 m cells at
+28 look-ahead points, -0.7 to 2.0 m ahead of the chassis centre, relative to the
+chassis centre's height. ``ideal``: the map at the true pose. ``lidar`` and
+``stereo``: each scan also takes, per side, the sensor's returns along that
+wheel track (per beam, the column at which it meets the track: two casts, the
+second aimed by the first's ranges), with this preset's noise model, range
+offset, scale error and mount error (per-ray noise from the preview's own
+random stream: the distance and height above do not move by a bit). The
+returns, levelled by the estimated attitude, go into a per-side elevation map
+in the odometry frame (2 cm cells) that remembers the ground under the rover,
+registered vertically every period to the wheels' contact points; the range
+offset is calibrated against the ground under the wheels; returns on a riser
+locate a face instead of giving a height, and a drop's hidden edge is placed
+between the last return on top and where the next ray passes the top's level.
+Error, ``perc_profile_rms_err_cm`` (RMS over both sides' points and the last
+2.5 m of the approach; rough ground: every step), passive, Kalman attitude,
+median over 5 seeds [worst] (``benchmarks/perception.py``):
+
+=================================== ============= =============
+terrain                             lidar, cm     stereo, cm
+=================================== ============= =============
+step 32 cm                          0.63 [0.75]   1.43 [1.74]
+step 32 cm, yaw 10 deg, edge 5 cm   0.59 [0.75]   1.23 [1.40]
+drop 32 cm                          0.96 [1.11]   2.63 [4.04]
+asymmetric step 20 cm               0.39 [0.49]   0.58 [0.83]
+steps up to 25 cm                   0.33 [0.42]   0.35 [0.39]
+rough 3 cm RMS                      0.71 [0.93]   0.84 [0.87]
+=================================== ============= =============
+
+The faces dominate: a face placed 1 cm off moves its 0.1 m cell by a tenth of
+its height (3.2 cm on the 32 cm step). A drop's edge is hidden from above and
+bounded only by the fan's spacing there (15-20 cm along the ground at 2 m for
+the lidar), so the drop is the lidar's worst terrain, just within the 1 cm
+target (its worst seed is not); the stereo's range noise (2.7 cm at 2 m) blurs
+risers and edges alike and misses it on the steps and the drop. On flat ground
+far from any face the lidar's preview is within 0.3-0.4 cm RMS.
+
+Cost (CPU time on the shared 2-core machine, load average 3-4, so about twice
+an idle machine's): about 1.5 ms per scan (its two casts and the returns' levelling
+0.6 ms, the map's update 0.4 ms, refilling the map around the rover 0.55 ms) and
+0.1 ms per control period (registration and query), which takes a lidar closed-loop
+step from about 0.73 to 1.1 ms. Under ``ideal`` the preview costs nothing until
+read (one small object per period, +0.6 us).
 """
 
 from __future__ import annotations
@@ -182,6 +227,7 @@ from suspension.settings import SettingsError, check_choice, check_range
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS, WHEELS
 from suspension.task.observation import NO_OBSTACLE_DISTANCE
+from suspension.task.preview import PreviewMapper
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
@@ -567,6 +613,8 @@ class TerrainPerception:
         """Set up the perception of ``preset`` (a name in :data:`PRESETS` or a :class:`PerceptionSpec`)."""
         self.spec = preset if isinstance(preset, PerceptionSpec) else spec(preset)
         self._model_key: int | None = None
+        self.preview_map = PreviewMapper()
+        """The terrain preview's per-side elevation map (:mod:`suspension.task.preview`), unused when exact."""
         self.reset(seed=0)
 
     # ------------------------------------------------------------------ state
@@ -599,6 +647,8 @@ class TerrainPerception:
         self._wheel_x: Array | None = None
         self.relocalisations = 0
         """Updates at which a wheel's contact relocalised a mapped face."""
+        # The preview draws from its own stream: the face scan's numbers above stay those of a run without it.
+        self.preview_map.reset(seed=seed)
 
     def _bind(self, sim: RoverSim) -> None:
         m = sim.model
@@ -660,12 +710,27 @@ class TerrainPerception:
         self._odometry(sim, wheels, contacts)
         if self.time >= self._next_scan - _EPS_T:
             self._scan(sim, pitch, roll)
+            self.preview_map.scan(
+                sim.model,
+                d,
+                spec=self.spec,
+                errors=(self.range_scale, self.range_offset, self.mount_pitch),
+                site=self._site,
+                site_body=self._site_body,
+                chassis=self._chassis,
+                level=level,
+                s=self.odometry,
+                time=self.time,
+                wheels=wheels,
+                contacts=contacts,
+            )
             self._next_scan = max(self._next_scan + 1.0 / self.spec.rate_hz, self.time + _EPS_T)
         while self._pending and self._pending[0].release_t <= self.time + _EPS_T:
             self._fuse(self._pending.pop(0))
         if contacts is not None and self.spec.contact_relocalise:
             self._relocalise(self.face_contacts(contacts, wheels))
         self._retire(wheels)
+        self.preview_map.update(self.odometry, self.time, wheels, contacts)
         if not self.faces:
             return NO_OBSTACLE_DISTANCE, 0.0
         face0 = self.faces[0]
