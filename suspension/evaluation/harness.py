@@ -31,6 +31,7 @@ import numpy as np
 from suspension.controllers import Controller, make
 from suspension.controllers.base import label
 from suspension.evaluation.metrics import TRACE_COLUMNS, aggregate, episode_metrics
+from suspension.evaluation.world_floor import world_floor
 from suspension.task import rules
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.scenario import Scenario
@@ -178,12 +179,15 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         else:
             outcome = rules.timeout_outcome(trace["x"], hz)
             detail = rules.held_wheels(sim)
+    floor = world_floor(terrain) if scenario.rover == "fivebar" else None  # the floor models the five-bar
     metrics = episode_metrics(
         trace,
         face_x=face.x if face else None,
         cross_index=cross_index,
         outcome=outcome,
         failure=f"{outcome} ({detail})" if detail else outcome,
+        floor_deg=floor.pitch_deg if floor is not None else math.nan,
+        roll_floor_deg=floor.roll_deg if floor is not None else math.nan,
     )
     if scenario.faults:
         metrics.update(fault_metrics(controller, loop))

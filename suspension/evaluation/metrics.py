@@ -132,6 +132,11 @@ METRICS = {
     "perc_distance_arrival_err_cm": "terrain perception: distance RMS error at the moments the front, middle "
     "and rear wheels reach the face, cm",
     "perc_height_arrival_err_cm": "terrain perception: largest |height error| at those moments, cm",
+    "floor_deg": "this world's quasi-static floor on peak |pitch|: the least peak any traversal keeping every "
+    "wheel on the terrain allows the five-bar (suspension.evaluation.world_floor), deg (NaN: not computed)",
+    "roll_floor_deg": "this world's quasi-static floor on peak |roll| with every wheel on the terrain, deg",
+    "gap_to_floor_deg": "peak |pitch| minus this world's floor, deg (how far above the mechanism's bound; "
+    "below 0 only by tyre compliance or a lifted wheel)",
     "outcome": "how the episode ended: crossed, stalled (held at a face), flipped, overturned or timeout",
     "failure": "a failed episode's outcome and the wheels held, e.g. 'stalled (rear wheels at the face)'",
 }
@@ -206,6 +211,8 @@ def episode_metrics(
     cross_index: int | None,
     outcome: str,
     failure: str = "",
+    floor_deg: float = math.nan,
+    roll_floor_deg: float = math.nan,
 ) -> dict[str, Any]:
     """All of :data:`METRICS` for one episode.
 
@@ -215,6 +222,9 @@ def episode_metrics(
         cross_index: Trace index at which the rover crossed, or ``None``.
         outcome: How the episode ended (:data:`~suspension.task.rules.OUTCOMES`).
         failure: A failed episode's outcome with its detail (``stalled (rear wheels at the face)``).
+        floor_deg: The world's pitch floor, deg (:func:`~suspension.evaluation.world_floor.world_floor`;
+            NaN when the caller has none, e.g. a rover other than the five-bar).
+        roll_floor_deg: The world's roll floor, deg.
     """
     check_choice("outcome", outcome, OUTCOMES)
     flipped, overturned = outcome == "flipped", outcome == "overturned"
@@ -261,6 +271,9 @@ def episode_metrics(
         "perc_height_rms_err_cm": perc["height_rms"],
         "perc_distance_arrival_err_cm": perc["distance_arrival"],
         "perc_height_arrival_err_cm": perc["height_arrival"],
+        "floor_deg": float(floor_deg),
+        "roll_floor_deg": float(roll_floor_deg),
+        "gap_to_floor_deg": deg(float(np.max(np.abs(pitch)))) - float(floor_deg),
         "outcome": outcome,
         "failure": "" if outcome == "crossed" else (failure or outcome),
     }

@@ -332,11 +332,16 @@ def format_csv(
     wide: bool = False,
     protocol: Protocol | None = None,
 ) -> str:
-    """One row per episode: controller, seed, floor and every metric."""
+    """One row per episode: controller, seed, floor and every metric.
+
+    The third column, ``floor_deg``, is the run's reference floor (the base scenario's step, as in the
+    tables); the episode's own ``floor_deg`` metric (its world's floor) is headed ``world_floor_deg``
+    so that no two columns share a name.
+    """
     del scenario, wide, protocol
     buf = io.StringIO()
     writer = csv.writer(buf)
-    writer.writerow(["controller", "seed", "floor_deg", *METRICS])
+    writer.writerow(["controller", "seed", "floor_deg", *(("world_" + k) if k == "floor_deg" else k for k in METRICS)])
     for r in results:
         for e in r.episodes:
             vals = [int(e.metrics[k]) if k in BOOL_METRICS else e.metrics[k] for k in METRICS]
