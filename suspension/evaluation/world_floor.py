@@ -288,7 +288,9 @@ class _Side:
             v_chk = self.wheels[:, chk, :] - self.wheels[:, w, :]
             rho = np.hypot(v_ref[:, 0], v_ref[:, 1])
             alpha = np.arctan2(v_ref[:, 1], v_ref[:, 0])
-            self.rel[w] = (ref, v_chk, rho, alpha, self.wheels[:, w, :])
+            # Coordinates as contiguous rows (x, z): the search reads them whole, many times.
+            pin = np.ascontiguousarray(self.wheels[:, w, :].T)
+            self.rel[w] = (ref, np.ascontiguousarray(v_chk.T), rho, alpha, pin)
             self.cos_alpha[w], self.sin_alpha[w] = np.cos(alpha), np.sin(alpha)
             # The middle wheel's reference is on its own rigid bogie, so its rho is one value: keep a span.
             grid_rho = np.linspace(float(rho.min()), max(float(rho.max()), float(rho.min()) + 1e-9), RHO_TABLE)
@@ -328,7 +330,8 @@ def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int) -> _Crossings:
     if len(idx) < 2:
         return _EMPTY
     px, pz = cx[idx], cz[idx]
-    d = np.hypot(px - xp, pz - zp)
+    ex, ez = px - xp, pz - zp
+    d = np.sqrt(ex * ex + ez * ez)  # not np.hypot: several times slower, and no overflow to guard against
     # Monotone runs of the distance: each is one branch where the reference wheel may sit.
     sgn = np.sign(np.diff(d))
     cuts = np.flatnonzero(sgn[1:] != sgn[:-1]) + 1
@@ -353,8 +356,9 @@ def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int) -> _Crossings:
         c = (ux * ca + uz * sa) / n
         s = (uz * ca - ux * sa) / n
         inside &= c >= cos_limit
-        xc = xp + v_chk[:, 0] * c - v_chk[:, 1] * s
-        zc = zp + v_chk[:, 0] * s + v_chk[:, 1] * c
+        vx, vz = v_chk
+        xc = xp + vx * c - vz * s
+        zc = zp + vx * s + vz * c
         err = zc - curve.height(xc)
         pos = err > 0.0
         hit = np.flatnonzero(inside[ia] & inside[ib] & (pos[ia] != pos[ib]))
@@ -365,8 +369,8 @@ def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int) -> _Crossings:
         tha, thb = np.arctan2(s[ha], c[ha]), np.arctan2(s[hb], c[hb])
         th = tha + f * (thb - tha)
         # The chassis origin relative to P: P minus the pinned wheel's rotated chassis position.
-        pwx = pw[ha, 0] + f * (pw[hb, 0] - pw[ha, 0])
-        pwz = pw[ha, 1] + f * (pw[hb, 1] - pw[ha, 1])
+        pwx = pw[0][ha] + f * (pw[0][hb] - pw[0][ha])
+        pwz = pw[1][ha] + f * (pw[1][hb] - pw[1][ha])
         sh, ch = np.sin(th), np.cos(th)
         out.append((th, -(pwx * ch - pwz * sh), -(pwx * sh + pwz * ch)))
     if not out:
