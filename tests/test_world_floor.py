@@ -7,12 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from suspension.controllers import make
 from suspension.evaluation.floor import floor_deg
 from suspension.evaluation.harness import run_episode
-from suspension.evaluation.world_floor import WorldFloor, centre_curve, solve, world_floor
+from suspension.evaluation.world_floor import WorldFloor, centre_curve, check_trace, solve, world_floor
 from suspension.sim.scene import WHEEL_RADIUS, front_axle_x
 from suspension.sim.terrain import AsymmetricStepTerrain, StepTerrain
 from suspension.task.scenario import Scenario
@@ -113,31 +113,20 @@ _WORLDS = [
     Scenario(terrain="drop", step_height=0.3),
     Scenario(terrain="rough", roughness=0.03),
 ]
-_CONTACTS = ("fl", "ml", "rl", "fr", "mr", "rr")
-
-
-def _grounded(trace: dict[str, Array]) -> NDArray[np.bool_]:
-    """Samples where all six wheels touch the terrain."""
-    return np.all(np.stack([trace[f"contact_{w}"] for w in _CONTACTS]) > 0.5, axis=0)
 
 
 def _check_episode(floor: WorldFloor, trace: dict[str, Array], metrics: dict[str, float]) -> tuple[int, bool]:
     """Assert the floor bounds the episode; return (grounded samples checked, whether the peak was checked)."""
     assert metrics["floor_deg"] == floor.pitch_deg and metrics["roll_floor_deg"] == floor.roll_deg
     assert metrics["gap_to_floor_deg"] == pytest.approx(metrics["peak_pitch_deg"] - floor.pitch_deg, abs=1e-12)
-    pitch = np.degrees(np.abs(trace["pitch_true"]))
-    least = np.interp(trace["x"], floor.chassis_x, floor.pitch_at_x, left=np.nan, right=np.nan)
-    down = _grounded(trace) & np.isfinite(least)
+    c = check_trace(floor, trace, BELOW_FLOOR_DEG)
     # Pointwise: with every wheel down the chassis is never more level than the least pitch at its position.
-    worst = float(np.min(pitch[down] - least[down])) if down.any() else math.inf
-    assert worst >= -BELOW_FLOOR_DEG, worst
+    assert c.worst_below_deg >= -BELOW_FLOOR_DEG, c
     # The peak: a traversal that kept its wheels down where the floor binds cannot beat the floor. One that
     # had a wheel in the air there (a stiff passive side on a one-sided step does) is not bound by it.
-    binding = np.interp(trace["x"], floor.chassis_x, floor.pitch_at_x, left=0.0, right=0.0)
-    down_at_binding = bool(np.any(_grounded(trace) & (binding >= floor.pitch_deg - BELOW_FLOOR_DEG)))
-    if down_at_binding:
-        assert metrics["peak_pitch_deg"] >= floor.pitch_deg - BELOW_FLOOR_DEG, metrics["peak_pitch_deg"]
-    return int(down.sum()), down_at_binding
+    if c.grounded_at_binding:
+        assert c.peak_below_deg >= -BELOW_FLOOR_DEG, c
+    return c.grounded_samples, c.grounded_at_binding
 
 
 def test_no_grounded_pose_of_the_classical_controllers_lies_below_its_world_floor() -> None:

@@ -99,7 +99,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-from collections.abc import Hashable
+from collections.abc import Hashable, Mapping
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -554,3 +554,44 @@ def world_floor(terrain: Terrain) -> WorldFloor:
 @functools.lru_cache(maxsize=64)
 def _cached_floor(terrain: Hashable) -> WorldFloor:
     return solve(cast(Terrain, terrain))
+
+
+WHEEL_CONTACTS = ("fl", "ml", "rl", "fr", "mr", "rr")
+"""The trace's wheel-contact columns (``contact_fl`` ...), every wheel of both sides."""
+
+
+@dataclass(frozen=True)
+class BoundCheck:
+    """How an episode's trace sits against its world's floor (for the lower-bound checks)."""
+
+    grounded_samples: int
+    """Trace samples with all six wheels touching the terrain, inside the floor's profile."""
+    worst_below_deg: float
+    """Least ``|pitch| - pitch(X)`` over those samples, deg (negative: below the per-position bound; inf: none)."""
+    grounded_at_binding: bool
+    """Whether some grounded sample lies where the per-position bound is within ``tol`` of the floor."""
+    peak_below_deg: float
+    """Peak |pitch| minus the floor, deg (negative: below it)."""
+
+
+def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> BoundCheck:
+    """Compare a recorded trace (chassis ``x``, ``pitch_true``, wheel contacts) with a world's floor.
+
+    A sample with every wheel down is a grounded pose, so its ``|pitch|`` may not lie below
+    :attr:`WorldFloor.pitch_at_x` at its chassis position; the peak may not lie below the floor when the
+    episode kept its wheels down somewhere the floor binds (``pitch(X) >= floor - tol``). A traversal with
+    a wheel in the air there is not bound by a floor of grounded poses.
+    """
+    pitch = np.degrees(np.abs(np.asarray(trace["pitch_true"], dtype=np.float64)))
+    x = np.asarray(trace["x"], dtype=np.float64)
+    down = np.all(np.stack([np.asarray(trace[f"contact_{w}"]) > 0.5 for w in WHEEL_CONTACTS]), axis=0)
+    least = np.interp(x, floor.chassis_x, floor.pitch_at_x, left=np.nan, right=np.nan)
+    inside = down & np.isfinite(least)
+    worst = float(np.min(pitch[inside] - least[inside])) if inside.any() else math.inf
+    binding = inside & (np.nan_to_num(least, nan=-math.inf) >= floor.pitch_deg - tol)
+    return BoundCheck(
+        grounded_samples=int(inside.sum()),
+        worst_below_deg=worst,
+        grounded_at_binding=bool(binding.any()),
+        peak_below_deg=float(np.max(pitch)) - floor.pitch_deg,
+    )

@@ -1,0 +1,84 @@
+"""The world floor as a lower bound, at length: passive, PID and MPC over 40 worlds of every terrain kind.
+
+The slow companion of ``tests/test_world_floor.py`` (which runs five worlds): the field protocol's first
+20 worlds (yawed and rounded 32 cm steps with the field's friction, payload, run-up and servo scatter)
+and 20 more of the other kinds. For every episode it prints the least ``|pitch| - pitch(X)`` over the
+samples with all six wheels down and, where such a sample lies where the floor binds, the peak's margin
+over the floor (:func:`~suspension.evaluation.world_floor.check_trace`). Exits non-zero when either lies
+more than ``--tol`` deg below.
+
+    python benchmarks/world_floor_bound.py [--field 20] [--tol 0.05]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from suspension.controllers import make
+from suspension.evaluation.harness import run_episode
+from suspension.evaluation.world_floor import check_trace, world_floor
+from suspension.task.protocol import load
+from suspension.task.scenario import Scenario
+
+
+def worlds(field: int) -> list[tuple[str, Scenario]]:
+    """The field protocol's first ``field`` worlds, then five each of asymmetric steps, drops, steps, rough."""
+    protocol = load("field")
+    out = [(f"field {s}", protocol.world(Scenario(), s)) for s in range(field)]
+    out += [
+        (f"asymmetric-step {h:.2f}", Scenario(terrain="asymmetric-step", step_height=h))
+        for h in (0.1, 0.15, 0.2, 0.25, 0.3)
+    ]
+    out += [(f"drop {h:.2f}", Scenario(terrain="drop", step_height=h)) for h in (0.2, 0.25, 0.3, 0.32, 0.35)]
+    out += [(f"steps seed {s}", Scenario(terrain="steps", step_height=0.25, seed=s)) for s in range(5)]
+    out += [
+        (f"rough {r:.2f} seed {s}", Scenario(terrain="rough", roughness=r, seed=s))
+        for s, r in enumerate((0.02, 0.03, 0.03, 0.04, 0.05))
+    ]
+    return out
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--field", type=int, default=20)
+    p.add_argument("--tol", type=float, default=0.05, help="allowed depth below the floor, deg")
+    args = p.parse_args()
+    print(
+        "| world | controller | outcome | floor deg | roll floor deg | peak deg | grounded samples "
+        "| worst pointwise deg | peak checked | peak - floor deg |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    worst_point, worst_peak, episodes, failures = math.inf, math.inf, 0, 0
+    t0 = time.perf_counter()
+    for name, scen in worlds(args.field):
+        floor = world_floor(scen.build_terrain(scen.seed))
+        for ctrl in ("passive", "pid", "mpc"):
+            ep = run_episode(make(ctrl), scen, scen.seed)
+            c = check_trace(floor, ep.trace, args.tol)
+            episodes += 1
+            worst_point = min(worst_point, c.worst_below_deg)
+            if c.grounded_at_binding:
+                worst_peak = min(worst_peak, c.peak_below_deg)
+            bad = c.worst_below_deg < -args.tol or (c.grounded_at_binding and c.peak_below_deg < -args.tol)
+            failures += bad
+            print(
+                f"| {name} | {ctrl} | {ep.metrics['outcome']} | {floor.pitch_deg:.3f} | {floor.roll_deg:.2f} | "
+                f"{ep.metrics['peak_pitch_deg']:.3f} | {c.grounded_samples} | {c.worst_below_deg:+.3f} | "
+                f"{'yes' if c.grounded_at_binding else 'no'} | {c.peak_below_deg:+.3f} |{' BELOW' if bad else ''}",
+                flush=True,
+            )
+    print(
+        f"{episodes} episodes in {time.perf_counter() - t0:.0f} s: worst pointwise {worst_point:+.3f} deg, "
+        f"worst checked peak {worst_peak:+.3f} deg, {failures} below the floor by more than {args.tol:g} deg"
+    )
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
