@@ -121,7 +121,7 @@ def _check_episode(floor: WorldFloor, trace: dict[str, Array], metrics: dict[str
     assert metrics["gap_to_floor_deg"] == pytest.approx(metrics["peak_pitch_deg"] - floor.pitch_deg, abs=1e-12)
     c = check_trace(floor, trace, BELOW_FLOOR_DEG)
     # Pointwise: with every wheel down the chassis is never more level than the least pitch at its position.
-    assert c.worst_below_deg >= -BELOW_FLOOR_DEG, c
+    assert c.worst_below_deg >= -BELOW_FLOOR_DEG and c.worst_roll_below_deg >= -BELOW_FLOOR_DEG, c
     # The peak: a traversal that kept its wheels down where the floor binds cannot beat the floor. One that
     # had a wheel in the air there (a stiff passive side on a one-sided step does) is not bound by it.
     if c.grounded_at_binding:

@@ -572,15 +572,18 @@ class BoundCheck:
     """Whether some grounded sample lies where the per-position bound is within ``tol`` of the floor."""
     peak_below_deg: float
     """Peak |pitch| minus the floor, deg (negative: below it)."""
+    worst_roll_below_deg: float
+    """Least ``|roll| - roll(X)`` over the grounded samples, deg (negative: below the per-position bound)."""
 
 
 def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> BoundCheck:
     """Compare a recorded trace (chassis ``x``, ``pitch_true``, wheel contacts) with a world's floor.
 
-    A sample with every wheel down is a grounded pose, so its ``|pitch|`` may not lie below
-    :attr:`WorldFloor.pitch_at_x` at its chassis position; the peak may not lie below the floor when the
-    episode kept its wheels down somewhere the floor binds (``pitch(X) >= floor - tol``). A traversal with
-    a wheel in the air there is not bound by a floor of grounded poses.
+    A sample with every wheel down is a grounded pose, so its ``|pitch|`` and ``|roll|`` may not lie
+    below :attr:`WorldFloor.pitch_at_x` and :attr:`WorldFloor.roll_at_x` at its chassis position; the
+    peak may not lie below the floor when the episode kept its wheels down somewhere the floor binds
+    (``pitch(X) >= floor - tol``). A traversal with a wheel in the air there is not bound by a floor of
+    grounded poses.
     """
     pitch = np.degrees(np.abs(np.asarray(trace["pitch_true"], dtype=np.float64)))
     x = np.asarray(trace["x"], dtype=np.float64)
@@ -588,10 +591,14 @@ def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> Bo
     least = np.interp(x, floor.chassis_x, floor.pitch_at_x, left=np.nan, right=np.nan)
     inside = down & np.isfinite(least)
     worst = float(np.min(pitch[inside] - least[inside])) if inside.any() else math.inf
+    roll = np.degrees(np.abs(np.asarray(trace["roll_true"], dtype=np.float64)))
+    least_roll = np.interp(x, floor.chassis_x, floor.roll_at_x, left=np.nan, right=np.nan)
+    worst_roll = float(np.min(roll[inside] - least_roll[inside])) if inside.any() else math.inf
     binding = inside & (np.nan_to_num(least, nan=-math.inf) >= floor.pitch_deg - tol)
     return BoundCheck(
         grounded_samples=int(inside.sum()),
         worst_below_deg=worst,
         grounded_at_binding=bool(binding.any()),
         peak_below_deg=float(np.max(pitch)) - floor.pitch_deg,
+        worst_roll_below_deg=worst_roll,
     )
