@@ -5,7 +5,7 @@ The slow companion of ``tests/test_world_floor.py`` (which runs five worlds): th
 and 20 more of the other kinds. For every episode it prints the least ``|pitch| - pitch(X)`` over the
 samples with all six wheels down and, where such a sample lies where the floor binds, the peak's margin
 over the floor (:func:`~suspension.evaluation.world_floor.check_trace`). Exits non-zero when either lies
-more than ``--tol`` deg below.
+more than ``--tol`` (the peak) or ``--point-tol`` (a sample) deg below.
 
     python benchmarks/world_floor_bound.py [--field 20] [--tol 0.05]
 """
@@ -47,14 +47,15 @@ def worlds(field: int) -> list[tuple[str, Scenario]]:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--field", type=int, default=20)
-    p.add_argument("--tol", type=float, default=0.05, help="allowed depth below the floor, deg")
+    p.add_argument("--tol", type=float, default=0.05, help="allowed depth of the peak below the floor, deg")
+    p.add_argument("--point-tol", type=float, default=0.1, help="allowed depth of a grounded sample, deg")
     args = p.parse_args()
     print(
         "| world | controller | outcome | floor deg | roll floor deg | peak deg | grounded samples "
-        "| worst pointwise deg | peak checked | peak - floor deg |"
+        "| worst pointwise deg | worst roll deg | peak checked | peak - floor deg |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    worst_point, worst_peak, episodes, failures = math.inf, math.inf, 0, 0
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    worst_point, worst_roll, worst_peak, episodes, failures = math.inf, math.inf, math.inf, 0, 0
     t0 = time.perf_counter()
     for name, scen in worlds(args.field):
         floor = world_floor(scen.build_terrain(scen.seed))
@@ -65,17 +66,20 @@ def main() -> int:
             worst_point = min(worst_point, c.worst_below_deg)
             if c.grounded_at_binding:
                 worst_peak = min(worst_peak, c.peak_below_deg)
-            bad = c.worst_below_deg < -args.tol or (c.grounded_at_binding and c.peak_below_deg < -args.tol)
+            worst_roll = min(worst_roll, c.worst_roll_below_deg)
+            low = min(c.worst_below_deg, c.worst_roll_below_deg) < -args.point_tol
+            bad = low or (c.grounded_at_binding and c.peak_below_deg < -args.tol)
             failures += bad
             print(
                 f"| {name} | {ctrl} | {ep.metrics['outcome']} | {floor.pitch_deg:.3f} | {floor.roll_deg:.2f} | "
                 f"{ep.metrics['peak_pitch_deg']:.3f} | {c.grounded_samples} | {c.worst_below_deg:+.3f} | "
+                f"{c.worst_roll_below_deg:+.3f} | "
                 f"{'yes' if c.grounded_at_binding else 'no'} | {c.peak_below_deg:+.3f} |{' BELOW' if bad else ''}",
                 flush=True,
             )
     print(
-        f"{episodes} episodes in {time.perf_counter() - t0:.0f} s: worst pointwise {worst_point:+.3f} deg, "
-        f"worst checked peak {worst_peak:+.3f} deg, {failures} below the floor by more than {args.tol:g} deg"
+        f"{episodes} episodes in {time.perf_counter() - t0:.0f} s: worst pointwise {worst_point:+.3f} deg (roll "
+        f"{worst_roll:+.3f}), worst checked peak {worst_peak:+.3f} deg, {failures} below by more than the tolerances"
     )
     return 1 if failures else 0
 

@@ -25,10 +25,15 @@ AGREEMENT_DEG = 0.01
 LEVEL_DEG = 0.01
 """The floor on level ground, deg: the grid's interpolation leaves 0.003 deg where the exact value is 0."""
 BELOW_FLOOR_DEG = 0.05
-"""How far below its floor a grounded pose of the simulated rover may lie, deg. The floor's poses have rigid
+"""How far below its world's floor an episode's peak |pitch| may lie, deg. The floor's poses have rigid
 wheels exactly on the terrain; MuJoCo's soft contacts let a loaded tyre sink into it, and a 0.5 mm
-difference between the wheels 0.68 m apart is 0.04 deg. Measured over the worlds below: at most 0.03 deg
-(the MPC 0.012 and the PID 0.026 deg below on the 32 cm steps, 0.03 deg in the pointwise check)."""
+difference between wheels 0.68 m apart is 0.04 deg. Measured: at most 0.028 deg below, over the five
+worlds here and the 120 episodes of ``benchmarks/world_floor_bound.py`` (MPC on a field world)."""
+POINTWISE_DEG = 0.1
+"""How far below the least pitch at its position one sample with six wheels down may lie, deg. Looser than
+the peak's: a wheel landing on the step's top sinks further under the impact for a few samples (1.2 mm
+over 0.68 m is 0.1 deg). Measured: at most 0.03 deg here, 0.061 deg over the 120 episodes (the PID's
+front wheels landing, field world 16)."""
 
 
 def test_square_step_floor_is_unchanged() -> None:
@@ -121,7 +126,7 @@ def _check_episode(floor: WorldFloor, trace: dict[str, Array], metrics: dict[str
     assert metrics["gap_to_floor_deg"] == pytest.approx(metrics["peak_pitch_deg"] - floor.pitch_deg, abs=1e-12)
     c = check_trace(floor, trace, BELOW_FLOOR_DEG)
     # Pointwise: with every wheel down the chassis is never more level than the least pitch at its position.
-    assert c.worst_below_deg >= -BELOW_FLOOR_DEG and c.worst_roll_below_deg >= -BELOW_FLOOR_DEG, c
+    assert c.worst_below_deg >= -POINTWISE_DEG and c.worst_roll_below_deg >= -POINTWISE_DEG, c
     # The peak: a traversal that kept its wheels down where the floor binds cannot beat the floor. One that
     # had a wheel in the air there (a stiff passive side on a one-sided step does) is not bound by it.
     if c.grounded_at_binding:

@@ -83,15 +83,28 @@ traversal that lifts a wheel where grounded poses exist (a stiff passive side
 on an asymmetric step does) is not bound by the floor either: the floor is the
 least peak pitch of traversals with every wheel down, like the step's.
 
-Accuracy. The link-angle grid (:data:`~suspension.sim.posture.DEFAULT_GRID`
-points per axis) and the pinned points every :data:`PATH_DS` of arc length set
-it, as on the step (``tests/test_world_floor.py`` compares the square step's
-floor with :func:`~suspension.evaluation.floor.floor_deg`).
+Accuracy. Every pinned point is solved on a coarse link grid (:data:`COARSE_GRID`)
+and those within :data:`REFINE_MARGIN_DEG` of the largest again on the step
+floor's grid (:data:`WORLD_GRID`, 0.41 deg spacing); pinned points are
+:data:`PATH_DS` apart along the curve (a 32 cm face gets 9, its corner arc 12).
+On the square step the result agrees with :func:`~suspension.evaluation.floor.floor_deg`
+to 1e-4 deg (14.6139 at 32 cm, 10.9197 at 25 cm); halving ``PATH_DS`` or raising
+the coarse grid to 181 moves the pitch floors of a drop, a step sequence and rough
+ground by under 0.001 deg and the roll floor of a 20 cm one-sided step by 0.003
+deg. Level ground gives 0.003 deg (the grid's interpolation; the exact value is 0).
+
+The pitch is shared by the sides only through the chassis position here. A roll
+floor with the pitch shared too (each side's grounded ``(theta, Z)`` points per
+position replaced by their convex hull, the roll read at the pitches both hulls
+span) was tried and dropped: it hangs on how densely the crossings sample the
+hulls' pitch ends, and on 3 cm rough ground it gave 7.5 deg where no controller
+rolled more than 2.2 deg.
 
 Cost. Pinned points whose curve around them is the same up to a translation
 (flat ground, a constant slope) give the same answer, so they are solved once
-(keyed by the curve's samples relative to the point); :func:`world_floor` is
-cached per terrain value.
+(keyed by the curve's samples relative to the point, across sides too); a world
+costs 0.5-1.6 CPU s (``benchmarks/world_floor.py``), and :func:`world_floor` is
+cached per terrain value in-process.
 """
 
 from __future__ import annotations
@@ -588,11 +601,16 @@ def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> Bo
     pitch = np.degrees(np.abs(np.asarray(trace["pitch_true"], dtype=np.float64)))
     x = np.asarray(trace["x"], dtype=np.float64)
     down = np.all(np.stack([np.asarray(trace[f"contact_{w}"]) > 0.5 for w in WHEEL_CONTACTS]), axis=0)
-    least = np.interp(x, floor.chassis_x, floor.pitch_at_x, left=np.nan, right=np.nan)
+    # The profile is over a chassis heading along x; a yawed chassis (the rover squares up to a yawed face)
+    # has its wheels up to t sin(yaw) + (wheelbase / 2)(1 - cos(yaw)) away from where its x puts them, so
+    # each sample is held to the least of the profile that far either side of its position.
+    yaw = float(np.max(np.abs(np.asarray(trace["yaw_true"], dtype=np.float64))))
+    slack = shipped_track_half() * math.sin(yaw) + 0.68 * (1.0 - math.cos(yaw)) + X_BIN
+    least = _least_near(x, floor.chassis_x, floor.pitch_at_x, slack)
     inside = down & np.isfinite(least)
     worst = float(np.min(pitch[inside] - least[inside])) if inside.any() else math.inf
     roll = np.degrees(np.abs(np.asarray(trace["roll_true"], dtype=np.float64)))
-    least_roll = np.interp(x, floor.chassis_x, floor.roll_at_x, left=np.nan, right=np.nan)
+    least_roll = _least_near(x, floor.chassis_x, floor.roll_at_x, slack)
     worst_roll = float(np.min(roll[inside] - least_roll[inside])) if inside.any() else math.inf
     binding = inside & (np.nan_to_num(least, nan=-math.inf) >= floor.pitch_deg - tol)
     return BoundCheck(
@@ -602,3 +620,13 @@ def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> Bo
         peak_below_deg=float(np.max(pitch)) - floor.pitch_deg,
         worst_roll_below_deg=worst_roll,
     )
+
+
+def _least_near(x: Array, xs: Array, values: Array, slack: float) -> Array:
+    """The least of ``values`` (at ascending ``xs``) within ``slack`` of each ``x`` (NaN outside ``xs``)."""
+    lo = np.searchsorted(xs, x - slack)
+    hi = np.searchsorted(xs, x + slack, side="right")
+    out = np.full(x.shape, np.nan)
+    for i in np.flatnonzero((x >= xs[0]) & (x <= xs[-1]) & (hi > lo)) if len(xs) else ():
+        out[i] = values[lo[i] : hi[i]].min()
+    return out
