@@ -88,10 +88,13 @@ and those within :data:`REFINE_MARGIN_DEG` of the largest again on the step
 floor's grid (:data:`WORLD_GRID`, 0.41 deg spacing); pinned points are
 :data:`PATH_DS` apart along the curve (a 32 cm face gets 9, its corner arc 12).
 On the square step the result agrees with :func:`~suspension.evaluation.floor.floor_deg`
-to 1e-4 deg (14.6139 at 32 cm, 10.9197 at 25 cm); halving ``PATH_DS`` or raising
-the coarse grid to 181 moves the pitch floors of a drop, a step sequence and rough
-ground by under 0.001 deg and the roll floor of a 20 cm one-sided step by 0.003
-deg. Level ground gives 0.003 deg (the grid's interpolation; the exact value is 0).
+to 1e-4 deg (14.6139 at 32 cm, 10.9197 at 25 cm). Raising the coarse grid to 181
+moves the pitch floors of a drop, a step sequence and 3 cm rough ground by under
+0.001 deg; halving ``PATH_DS`` moves the first two by under 0.001 deg and rough
+ground's by 0.023 deg (its floor binds on a bump between two pinned points: fewer
+points can only lower a max, so the sampling errs low, on the bound's side), and
+the roll floor of a 20 cm one-sided step by 0.003 deg. Level ground gives 0.003
+deg (the grid's interpolation; the exact value is 0).
 
 The pitch is shared by the sides only through the chassis position here. A roll
 floor with the pitch shared too (each side's grounded ``(theta, Z)`` points per
