@@ -131,6 +131,9 @@ def _check_episode(floor: WorldFloor, trace: dict[str, Array], metrics: dict[str
     # had a wheel in the air there (a stiff passive side on a one-sided step does) is not bound by it.
     if c.grounded_at_binding:
         assert c.peak_below_deg >= -BELOW_FLOOR_DEG, c
+    # The roll floor against the peak roll: on the one-sided step every controller rolls 5 deg past it
+    # (measured), wheels down or not; elsewhere it is 0 and this only checks the metric is consistent.
+    assert metrics["peak_roll_deg"] >= floor.roll_deg - BELOW_FLOOR_DEG, (metrics["peak_roll_deg"], floor.roll_deg)
     return c.grounded_samples, c.grounded_at_binding
 
 
