@@ -51,6 +51,18 @@ def test_general_floor_agrees_with_the_step_floor(height: float) -> None:
     assert general.roll_deg < LEVEL_DEG  # both sides alike: no roll is forced
 
 
+def test_points_without_a_grounded_pose_are_left_out() -> None:
+    """A 45 cm step: at some points of the climb no reachable pose keeps all wheels down (the step floor is inf).
+
+    There a wheel must lift, and the grounded bound says nothing: those points are counted, not maxed.
+    """
+    assert floor_deg(0.45) == math.inf
+    f = world_floor(StepTerrain(height=0.45))
+    assert f.ungrounded_points > 0 and math.isfinite(f.pitch_deg)
+    assert f.pitch_deg > world_floor(StepTerrain(height=0.32)).pitch_deg  # still the largest over the rest
+    assert any("must lift" in line for line in f.lines())
+
+
 def test_flat_ground_has_no_floor() -> None:
     for flat in (StepTerrain(height=0.0), AsymmetricStepTerrain(height=0.0)):
         f = world_floor(flat)
