@@ -101,3 +101,59 @@ def test_resume_needs_out(capsys):
 def test_parallel_sweep_writes_every_episode(tmp_path, jobs, capsys):
     assert main([*SWEEP, "--out", str(tmp_path), "--jobs", jobs]) == 0
     assert len(list((tmp_path / "episodes").glob("*.json"))) == TOTAL
+
+
+def _retune(path: Path, factor: float) -> None:
+    """Scale the PID's pitch gain ``kp`` in a copy of its YAML (what a retuning does)."""
+    lines = path.read_text().splitlines()
+    out = [f"kp: {float(line.split(':')[1]) * factor!r}" if line.startswith("kp:") else line for line in lines]
+    assert out != lines
+    path.write_text("\n".join(out) + "\n")
+
+
+def test_a_retuned_yaml_reruns_its_episodes(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from suspension.controllers import pid
+
+    # The shipped YAML, edited in place as a tuner would (a copy, so the repository is untouched).
+    config = tmp_path / "pid.yaml"
+    shutil.copy(pid.DEFAULT_CONFIG, config)
+    monkeypatch.setattr(pid, "DEFAULT_CONFIG", config)
+    sweep = ["sweep", "step_height=0.2", "--controller", "pid", "--seeds", "1", "--no-progress"]
+    out = tmp_path / "s"
+    assert main([*sweep, "--out", str(out)]) == 0
+    before = capsys.readouterr().out
+    stale = {f.name for f in (out / "episodes").glob("*.json")}
+    _retune(config, 3.0)
+    assert main([*sweep, "--out", str(out), "--resume"]) == 0
+    resumed = capsys.readouterr().out
+    assert main([*sweep, "--out", str(tmp_path / "fresh")]) == 0
+    fresh = capsys.readouterr().out
+    assert {f.name for f in (out / "episodes").glob("*.json")} - stale, "the retuned episode was not rerun"
+    assert resumed == fresh != before
+
+
+def test_the_key_holds_the_files_a_controller_reads(tmp_path):
+    import shutil
+
+    from suspension.controllers import pid
+    from suspension.controllers.sac import shipped_policy_path
+
+    config = tmp_path / "pid.yaml"
+    shutil.copy(pid.DEFAULT_CONFIG, config)
+    job = Job("pid", Scenario(), 0, (("config", str(config)),))
+    key = job_key(job)
+    _retune(config, 1.01)
+    assert job_key(job) != key
+    # A policy: its zip and the metadata beside it are hashed (retrained or re-described, it reruns).
+    policy = tmp_path / "sac_step.zip"
+    shutil.copy(shipped_policy_path(), policy)
+    shutil.copy(shipped_policy_path().with_suffix(".json"), policy.with_suffix(".json"))
+    job = Job("sac", Scenario(), 0, (("policy", str(policy)),))
+    key = job_key(job)
+    policy.write_bytes(policy.read_bytes() + b"\0")
+    assert job_key(job) != key
+    key = job_key(job)
+    policy.with_suffix(".json").write_text(policy.with_suffix(".json").read_text() + " ")
+    assert job_key(job) != key

@@ -10,10 +10,19 @@ lazily.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from suspension.controllers.base import LINK_LIMIT, Controller, Observation
-from suspension.controllers.registry import UnknownControllerError, available, describe, make, register
+from suspension.controllers.registry import (
+    UnknownControllerError,
+    available,
+    describe,
+    fingerprint,
+    make,
+    register,
+    sources,
+)
 
 
 def _passive(**kwargs: Any) -> Controller:
@@ -31,7 +40,18 @@ def _pid(config: str | None = None, **kwargs: Any) -> Controller:
     return make_pid(config, **kwargs)
 
 
-register("pid", _pid, "PID on estimated pitch and roll with a pose schedule on the obstacle distance (tuned gains)")
+def _pid_sources(**kwargs: Any) -> list[Path]:
+    from suspension.controllers.pid import pid_sources
+
+    return pid_sources(**kwargs)
+
+
+register(
+    "pid",
+    _pid,
+    "PID on estimated pitch and roll with a pose schedule on the obstacle distance (tuned gains)",
+    _pid_sources,
+)
 
 
 def _mpc(config: str | None = None, **kwargs: Any) -> Controller:
@@ -40,7 +60,15 @@ def _mpc(config: str | None = None, **kwargs: Any) -> Controller:
     return make_mpc(config, **kwargs)
 
 
-register("mpc", _mpc, "MPC on pitch and roll (CasADi model, terrain preview, its own posture plan), OSQP QP")
+def _mpc_sources(**kwargs: Any) -> list[Path]:
+    from suspension.controllers.mpc import mpc_sources
+
+    return mpc_sources(**kwargs)
+
+
+register(
+    "mpc", _mpc, "MPC on pitch and roll (CasADi model, terrain preview, its own posture plan), OSQP QP", _mpc_sources
+)
 
 
 def _sac(policy: str | None = None, **kwargs: Any) -> Controller:
@@ -49,7 +77,18 @@ def _sac(policy: str | None = None, **kwargs: Any) -> Controller:
     return SacController(policy, **kwargs)
 
 
-register("sac", _sac, "Soft Actor-Critic policy (shipped policies/sac_step.zip, or policy=PATH), acting every step")
+def _sac_sources(policy: str | None = None, **kwargs: Any) -> list[Path]:
+    from suspension.controllers.sac import sac_sources
+
+    return sac_sources(policy, **kwargs)
+
+
+register(
+    "sac",
+    _sac,
+    "Soft Actor-Critic policy (shipped policies/sac_step.zip, or policy=PATH), acting every step",
+    _sac_sources,
+)
 
 __all__ = [
     "LINK_LIMIT",
@@ -58,6 +97,8 @@ __all__ = [
     "UnknownControllerError",
     "available",
     "describe",
+    "fingerprint",
     "make",
     "register",
+    "sources",
 ]

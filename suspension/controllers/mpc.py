@@ -931,6 +931,27 @@ def make_mpc(
     return ctrl
 
 
+def mpc_sources(
+    config: str | Path | None = None, settings: MPCSettings | None = None, monitor: bool = True, **overrides: Any
+) -> list[Path]:
+    """The files :func:`make_mpc` reads with these options: its YAML, and the PID's when it follows its schedule.
+
+    ``reference: schedule`` builds the shipped PID for its pose schedule (:class:`MPCController`), so that
+    YAML decides the episode too.
+    """
+    from suspension.controllers.pid import DEFAULT_CONFIG as PID_CONFIG
+
+    files = [] if settings is not None else [Path(config or DEFAULT_CONFIG)]
+    if settings is None:
+        try:
+            settings = MPCSettings.load(files[0])
+        except (OSError, ValueError):
+            return files  # building fails with its own message; the file's bytes are still fingerprinted
+    if overrides.get("reference", settings.reference) == "schedule":
+        files.append(Path(PID_CONFIG))
+    return files
+
+
 __all__ = [
     "DEFAULT_CONFIG",
     "QP",
@@ -939,5 +960,6 @@ __all__ = [
     "MPCSettings",
     "Stages",
     "make_mpc",
+    "mpc_sources",
     "planned_height",
 ]

@@ -281,4 +281,10 @@ def make_pid(
     return ctrl
 
 
-__all__ = ["DEFAULT_CONFIG", "PIDController", "PIDSettings", "make_pid"]
+def pid_sources(config: str | Path | None = None, settings: PIDSettings | None = None, **kwargs: object) -> list[Path]:
+    """The files :func:`make_pid` reads with these options: its YAML, unless ``settings`` are given."""
+    # DEFAULT_CONFIG is read at call time, as make_pid reads it.
+    return [] if settings is not None else [Path(config or DEFAULT_CONFIG)]
+
+
+__all__ = ["DEFAULT_CONFIG", "PIDController", "PIDSettings", "make_pid", "pid_sources"]

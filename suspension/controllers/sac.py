@@ -92,6 +92,31 @@ def _task_settings(path: Path) -> dict[str, Any]:
     return {}
 
 
+def sac_sources(
+    policy: str | None = None, *, model: Any = None, action: ActionSettings | None = None, **kwargs: Any
+) -> list[Path]:
+    """The files :class:`SacController` reads with these options.
+
+    The policy zip, the task settings' files beside it (each that exists: :func:`_task_settings` may read
+    either), and for a residual policy its base controller's files. An already loaded ``model`` reads none.
+    """
+    if model is not None:
+        return []
+    path = Path(policy) if policy is not None else shipped_policy_path()
+    files = [path, *(m for m in (path.with_suffix(".json"), path.parent / "config.json") if m.is_file())]
+    if action is None:
+        saved = _task_settings(path).get("action", {}) if path.is_file() else {}
+        try:
+            action = ActionSettings(**saved) if isinstance(saved, dict) else ActionSettings()
+        except (TypeError, ValueError):
+            return files  # the controller refuses it with its own message
+    if action.form == "residual":
+        from suspension.controllers.registry import sources
+
+        files += sources(action.base)  # built with no options (ActionHead passes the monitor flag only)
+    return files
+
+
 def load_model(path: str | Path) -> Any:
     """Load an SB3 model (SAC, TD3, DDPG or PPO) on the CPU, with an error naming the file."""
     return _load(Path(path))[0]

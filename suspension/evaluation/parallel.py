@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-from suspension.controllers import Controller, make
+from suspension.controllers import Controller, fingerprint, make
 from suspension.controllers.base import label
 from suspension.evaluation.harness import Episode, run_episode
 from suspension.settings import check_choice, check_range
@@ -54,7 +54,7 @@ class JobResult:
     """The controller's actuation (which plant the episode ran on)."""
 
 
-_CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...]], Controller] = {}
+_CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...], str], Controller] = {}
 _LOOPS: dict[tuple[Scenario, str, Any], ClosedLoop] = {}
 
 
@@ -67,7 +67,8 @@ def run_job(job: Job) -> JobResult:
 
 def run_job_episode(job: Job) -> tuple[Episode, Controller]:
     """The episode of ``job`` (trace included) and its controller, with this process's cached controllers and loops."""
-    key = (job.controller, job.controller_kwargs)
+    # The files the controller reads are in the key: a retuned YAML builds a new controller, not the cached one.
+    key = (job.controller, job.controller_kwargs, repr(fingerprint(job.controller, **dict(job.controller_kwargs))))
     ctrl = _CONTROLLERS.get(key)
     if ctrl is None:
         ctrl = _CONTROLLERS[key] = make(job.controller, **dict(job.controller_kwargs))

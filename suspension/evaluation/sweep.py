@@ -10,8 +10,14 @@ failures counted and named).
 
 Sweeps that survive. With ``out_dir``, every finished episode's metrics are
 written at once, atomically (a temporary file and a rename), as
-``out_dir/episodes/<key>.json``, where ``<key>`` is a SHA-256 of the job
-(controller and its options, the scenario's every field, the seed). With
+``out_dir/episodes/<key>.json``, where ``<key>`` is a SHA-256 of everything
+that decides the episode (:func:`job_key`): the controller, its options and the
+contents of every file it reads (its YAML settings; a policy's zip and metadata),
+the contents of the package data the closed loop reads (the MJCF models, the
+estimator's settings), the scenario's every field, the protocol's contents when
+one drew the worlds, and the seed. A retuned YAML or a retrained policy therefore
+reruns its episodes instead of reusing stale ones. (The code itself is not in the
+key: resume a sweep with the code that started it.) With
 ``resume``, the episodes found there are read back instead of being run, so a
 sweep killed part-way (even by SIGKILL: a file is either whole or absent)
 resumes where it stopped and gives the same tables, bit for bit: JSON floats
@@ -31,10 +37,12 @@ from typing import Any
 
 import numpy as np
 
+from suspension.controllers import fingerprint
 from suspension.evaluation.harness import count_outcomes
 from suspension.evaluation.parallel import Job, JobResult, run_jobs
 from suspension.outputs import atomic_write
 from suspension.settings import to_dict
+from suspension.task.protocol import Protocol
 from suspension.task.scenario import Scenario
 
 SWEEPABLE = ("step_height", "speed", "friction", "payload_kg", "imu_noise", "spring_rate", "roughness")
@@ -152,6 +160,7 @@ def run_sweep(
     on_result: Callable[[JobResult], None] | None = None,
     out_dir: Path | None = None,
     resume: bool = False,
+    protocol: Protocol | None = None,
 ) -> list[Cell]:
     """Run every cell and summarise it.
 
@@ -168,6 +177,7 @@ def run_sweep(
         on_result: Called as each episode's result arrives (read back or run).
         out_dir: Write each finished episode to ``out_dir/episodes/`` as it completes (see the module docstring).
         resume: Read the episodes already in ``out_dir/episodes/`` instead of running them again.
+        protocol: The protocol the scenarios came from, if any (part of each episode's key).
     """
     scenarios = sweep.scenarios(base)
     kwargs = controller_kwargs or {}
@@ -178,7 +188,14 @@ def run_sweep(
         for k in range(seeds)
     ]
     results = run_resumable(
-        jobs, out_dir, resume, jobs_n=jobs_n, backend=backend, ray_address=ray_address, on_result=on_result
+        jobs,
+        out_dir,
+        resume,
+        jobs_n=jobs_n,
+        backend=backend,
+        ray_address=ray_address,
+        on_result=on_result,
+        protocol=protocol,
     )
     cells = []
     for value, scen in zip(sweep.values, scenarios, strict=True):
@@ -193,11 +210,41 @@ def run_sweep(
     return cells
 
 
-def job_key(job: Job) -> str:
-    """A name for a job's result file: SHA-256 of its controller, options, every scenario field and seed."""
+LOOP_DATA = (("suspension.sim", "assets", "*.xml"), ("suspension.estimation", "configs", "*.yaml"))
+"""Package data every closed loop reads: (package, folder, pattern), hashed into each episode's key."""
+
+
+def loop_fingerprint() -> list[list[str]]:
+    """``[[file, SHA-256], ...]`` of :data:`LOOP_DATA`: the rover models and the estimator's settings."""
+    from importlib import resources
+
+    out = []
+    for package, folder, pattern in LOOP_DATA:
+        root = Path(str(resources.files(package) / folder))
+        for path in sorted(root.glob(pattern)):
+            out.append([f"{folder}/{path.name}", hashlib.sha256(path.read_bytes()).hexdigest()])
+    return out
+
+
+def job_key(job: Job, protocol: Protocol | None = None) -> str:
+    """A name for a job's result file: SHA-256 of everything that decides its episode.
+
+    Args:
+        job: The episode: controller, options, scenario, seed.
+        protocol: The protocol that drew the job's world, if any (its every field, not only its name; the
+            drawn world is in the scenario too).
+
+    Returns:
+        32 hex digits: the controller, its options and the contents of the files it reads
+        (:func:`suspension.controllers.fingerprint`), the closed loop's package data
+        (:func:`loop_fingerprint`), every scenario field, the protocol and the seed.
+    """
     doc = {
         "controller": job.controller,
         "controller_kwargs": [[k, repr(v)] for k, v in job.controller_kwargs],
+        "controller_files": fingerprint(job.controller, **dict(job.controller_kwargs)),
+        "loop_files": loop_fingerprint(),
+        "protocol": None if protocol is None else to_dict(protocol),
         "scenario": to_dict(job.scenario),
         "seed": job.seed,
     }
@@ -210,17 +257,17 @@ def _json_value(v: Any) -> Any:
     raise TypeError(f"{type(v).__name__} is not JSON serialisable")
 
 
-def save_result(directory: Path, result: JobResult) -> Path:
+def save_result(directory: Path, result: JobResult, protocol: Protocol | None = None) -> Path:
     """Write one finished job's metrics atomically as ``directory/<job_key>.json``."""
-    path = directory / f"{job_key(result.job)}.json"
+    path = directory / f"{job_key(result.job, protocol)}.json"
     doc = {"key": path.stem, "label": result.label, "metrics": result.metrics}
     atomic_write(path, json.dumps(doc, default=_json_value, sort_keys=True) + "\n")
     return path
 
 
-def load_result(directory: Path, job: Job) -> JobResult | None:
+def load_result(directory: Path, job: Job, protocol: Protocol | None = None) -> JobResult | None:
     """The saved result of ``job`` in ``directory``, or ``None`` if there is none (or it is unreadable)."""
-    path = directory / f"{job_key(job)}.json"
+    path = directory / f"{job_key(job, protocol)}.json"
     try:
         doc = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -236,12 +283,14 @@ def run_resumable(
     resume: bool,
     *,
     on_result: Callable[[JobResult], None] | None = None,
+    protocol: Protocol | None = None,
     **kwargs: Any,
 ) -> list[JobResult]:
     """:func:`~suspension.evaluation.parallel.run_jobs`, saving each result under ``out_dir/episodes/``.
 
     Each result is written as it completes; with ``resume``, the saved ones are
     read back instead of being run (``out_dir=None``: no files, no resume).
+    ``protocol``, if one drew the jobs' worlds, is part of each result's key.
     """
     if out_dir is None:
         if resume:
@@ -252,7 +301,7 @@ def run_resumable(
     done: dict[int, JobResult] = {}
     if resume:
         for i, job in enumerate(jobs):
-            r = load_result(episodes, job)
+            r = load_result(episodes, job, protocol)
             if r is not None:
                 done[i] = r
                 if on_result is not None:
@@ -260,7 +309,7 @@ def run_resumable(
     todo = [j for i, j in enumerate(jobs) if i not in done]
 
     def finished(r: JobResult) -> None:
-        save_result(episodes, r)
+        save_result(episodes, r, protocol)
         if on_result is not None:
             on_result(r)
 
