@@ -21,6 +21,7 @@ created it, and exits with status 130.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -252,9 +253,14 @@ def _run_seeds(args: argparse.Namespace, cfg: Any, out: Path, plan: tuple[list[i
     seeds, worlds = plan
     try:
         summary = run_seeds(args.algo, cfg, out, seeds, jobs=args.jobs, worlds=worlds, argv=argv)
-    except KeyboardInterrupt:
-        print(f"interrupted: the finished seeds' directories under {out} are kept", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(
+            f"interrupted ({signal.Signals(signum).name}): every worker stopped; the finished seeds' directories "
+            f"under {out} are kept (an unfinished seed's is removed)",
+            file=sys.stderr,
+        )
+        return 128 + signum
     print(summary_markdown(summary))
     print(f"wrote {out / 'summary.json'}, {out / 'summary.md'}")
     if args.ship:

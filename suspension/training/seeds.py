@@ -23,6 +23,13 @@ over every (seed, world) that crossed and the success rate, each with a 95%
 stratified-bootstrap interval (runs resampled within each world; seeded, so the
 same runs give the same interval).
 
+**Interrupts.** SIGINT (Ctrl-C) or SIGTERM to the command stops every worker
+before it returns: the signal becomes :class:`Interrupted` in the main process,
+whose pool then terminates its workers; a worker ignores SIGINT (a terminal's
+Ctrl-C reaches the whole process group, and the main process decides) and takes
+SIGTERM as an interrupt, so an unfinished seed's training removes the directory
+it created, as a single run does.
+
 **Targets** (each seed, on the test worlds): success >= 95 % and mean peak pitch
 at least 2 deg below passive's on the same worlds (paired difference <= -2 deg).
 """
@@ -31,7 +38,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -125,6 +135,56 @@ def kept_model(run: Path) -> Path:
     return best if best.is_file() else run / "final_model.zip"
 
 
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM reached a several-seed run; ``signum`` says which."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame: Any) -> None:
+    raise Interrupted(signum)
+
+
+_IN_TASK = False
+"""In a worker: whether it is running a task (else SIGTERM has nothing to unwind)."""
+
+
+def _worker_sigterm(signum: int, frame: Any) -> None:
+    if _IN_TASK:
+        raise Interrupted(signum)
+    os._exit(128 + signum)  # idle in the pool's loop: nothing to clean up, no traceback
+
+
+def _init_worker() -> None:
+    # Ctrl-C in a terminal signals the whole group: the main process alone decides, then terminates the pool.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The pool's terminate() sends SIGTERM: unwind as an interrupt, so train() removes the run it created.
+    signal.signal(signal.SIGTERM, _worker_sigterm)
+
+
+def _quietly(fn: Any, job: Any) -> Any:
+    """``fn(job)`` in a worker; an interrupt ends the worker without a traceback (its run already cleaned up)."""
+    global _IN_TASK
+    _IN_TASK = True
+    try:
+        return fn(job)
+    except KeyboardInterrupt:
+        sys.stderr.flush()
+        os._exit(128 + signal.SIGTERM)
+    finally:
+        _IN_TASK = False
+
+
+def _train_and_test_job(job: tuple[str, Any, Path, int, TestWorlds, list[str]]) -> dict[str, Any]:
+    return _quietly(_train_and_test, job)  # type: ignore[no-any-return]
+
+
+def _score_reference_job(job: tuple[str, TestWorlds]) -> tuple[str, list[dict[str, Any]]]:
+    return _quietly(_score_reference, job)  # type: ignore[no-any-return]
+
+
 def _train_and_test(job: tuple[str, Any, Path, int, TestWorlds, list[str]]) -> dict[str, Any]:
     """Worker: train one seed, then score its kept policy on the test worlds (``test.json``)."""
     algo, cfg, out, seed, worlds, argv = job
@@ -175,15 +235,22 @@ def run_seeds(
     runs: list[dict[str, Any]] = []
     _say(f"{len(seeds)} seed(s) of {algo}, {jobs} at a time; then each kept policy on the {worlds.text()}")
     ctx = mp.get_context("forkserver")
-    with ctx.Pool(processes=max(1, jobs), maxtasksperchild=1) as pool:
-        ref_async = [pool.apply_async(_score_reference, ((name, worlds),)) for name in REFERENCES]
-        for res in pool.imap_unordered(_train_and_test, train_jobs):
-            runs.append(res)
-            k = sum(r["crossed"] for r in res["rows"])
-            _say(f"seed {res['seed']}: trained and tested in {res['wall_s']:.0f} s, {k}/{len(res['rows'])} crossed")
-        for a in ref_async:
-            name, rows = a.get()
-            refs[name] = rows
+    # SIGTERM unwinds like Ctrl-C, so leaving the pool's block terminates (and joins) every worker.
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted) if main else None
+    try:
+        with ctx.Pool(processes=max(1, jobs), maxtasksperchild=1, initializer=_init_worker) as pool:
+            ref_async = [pool.apply_async(_score_reference_job, ((name, worlds),)) for name in REFERENCES]
+            for res in pool.imap_unordered(_train_and_test_job, train_jobs):
+                runs.append(res)
+                k = sum(r["crossed"] for r in res["rows"])
+                _say(f"seed {res['seed']}: trained and tested in {res['wall_s']:.0f} s, {k}/{len(res['rows'])} crossed")
+            for a in ref_async:
+                name, rows = a.get()
+                refs[name] = rows
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
     runs.sort(key=lambda r: r["seed"])
     summary = aggregate(algo, runs, refs, worlds)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
