@@ -114,3 +114,25 @@ def test_an_interrupted_training_of_seeds_leaves_no_worker(tmp_path, sig, phase)
     assert code == 128 + sig, err
     assert "every worker stopped" in err and "Traceback" not in err, err
     assert not list(out.glob("seed_*")), "an unfinished seed's directory was left"
+
+
+def test_ctrl_c_on_a_parallel_sweep_ends_at_once_and_keeps_its_episodes(tmp_path):
+    out = tmp_path / "sweep"
+    episodes = out / "episodes"
+    cmd = [sys.executable, "-m", "suspension.evaluation.cli", "sweep", "step_height=0.05:0.30:0.05"]
+    cmd += ["--controller", "passive", "--seeds", "12", "--jobs", "2", "--no-progress", "--out", str(out)]
+    log = tmp_path / "stderr.txt"
+    proc, kids = _interrupt(cmd, signal.SIGINT, lambda k: len(list(episodes.glob("*.json"))) >= 2, log)
+    t0 = time.monotonic()
+    try:
+        proc.wait(timeout=20)  # 72 episodes: the rest would take minutes
+    except subprocess.TimeoutExpired:
+        pass
+    waited = time.monotonic() - t0
+    code, err = _ended(proc, kids, log)
+    assert waited < 20, f"the sweep ran on for {waited:.0f} s after Ctrl-C"
+    assert code == 130 and "Traceback" not in err, err
+    kept = len(list(episodes.glob("*.json")))
+    assert 0 < kept < 72
+    assert "nothing was written" not in err
+    assert f"{kept} finished episodes are kept in {episodes}" in err and "--resume" in err, err

@@ -78,6 +78,10 @@ class CliError(Exception):
     """A user error: printed without a traceback, exit code 2."""
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, with what was kept (the default message: nothing was written)."""
+
+
 INPUT_ERRORS = (CliError, SettingsError, SweepError, PolicyLoadError, OutputError)
 """Errors that mean the input was wrong (exit 2), as opposed to a bug (a traceback)."""
 
@@ -733,6 +737,14 @@ def _sweep(args: argparse.Namespace) -> int:
             out_dir=args.out,
             resume=args.resume,
         )
+    except KeyboardInterrupt:
+        if args.out is None:
+            raise
+        bar.close()
+        kept = len(list((args.out / "episodes").glob("*.json")))
+        raise Interrupted(
+            f"{kept} finished episodes are kept in {args.out / 'episodes'}: rerun with --resume to continue"
+        ) from None
     finally:
         bar.close()
     text = sw.markdown(cells, spec, args.metric)
@@ -975,8 +987,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except INPUT_ERRORS as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; nothing was written", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        kept = str(exc) if isinstance(exc, Interrupted) else "nothing was written"
+        print(f"{PROG}: interrupted; {kept}", file=sys.stderr)
         return 130
     except SimulationError as exc:
         print(f"{PROG}: simulation diverged: {exc}", file=sys.stderr)

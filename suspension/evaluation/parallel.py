@@ -11,7 +11,9 @@ recompile the model or reload a policy for every episode.
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -129,18 +131,59 @@ def run_jobs(
         for i, job in enumerate(jobs):
             done(i, work(job))
     else:
-        import multiprocessing as mp
-
-        # fork: workers start in milliseconds and inherit the imported modules.
-        with ProcessPoolExecutor(
-            max_workers=jobs_n, mp_context=mp.get_context("fork"), initializer=_init_worker
-        ) as pool:
-            futures = {pool.submit(work, job): i for i, job in enumerate(jobs)}
-            from concurrent.futures import as_completed
-
-            for fut in as_completed(futures):
-                done(futures[fut], fut.result())
+        _run_pool(jobs, jobs_n, work, done)
     return [r for r in results if r is not None]
+
+
+def _init_pool_worker() -> None:
+    _init_worker()
+    # A terminal's Ctrl-C reaches every process of the group: the main process alone handles it (below).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def _run_pool(
+    jobs: Sequence[Job], jobs_n: int, work: Callable[[Job], JobResult], done: Callable[[int, JobResult], None]
+) -> None:
+    """The jobs on a local process pool; an interrupt (SIGINT, or SIGTERM) ends every worker at once.
+
+    Leaving the executor's ``with`` block on an interrupt would wait for every queued job (the sweep ran on for
+    minutes after Ctrl-C): the queued ones are cancelled and the running workers terminated instead, with
+    further signals ignored until they are gone (a second Ctrl-C no longer interrupts the cleanup).
+    """
+    import multiprocessing as mp
+    from concurrent.futures import as_completed
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt) if main else None
+    # fork: workers start in milliseconds and inherit the imported modules.
+    pool = ProcessPoolExecutor(max_workers=jobs_n, mp_context=mp.get_context("fork"), initializer=_init_pool_worker)
+    try:
+        futures = {pool.submit(work, job): i for i, job in enumerate(jobs)}
+        for fut in as_completed(futures):
+            done(futures[fut], fut.result())
+    except BaseException:
+        interrupt = signal.getsignal(signal.SIGINT)
+        if main:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        try:
+            # The executor has no public way to stop running workers before Python 3.14's terminate_workers().
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, interrupt)
+        raise
+    else:
+        pool.shutdown(wait=True)
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _run_ray(jobs: Sequence[Job], jobs_n: int, address: str | None, done: Callable[[int, JobResult], None]) -> None:
