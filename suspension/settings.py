@@ -37,7 +37,12 @@ def check_range(name: str, value: float, lo: float, hi: float, *, unit: str = ""
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or not lo <= value <= hi:
         u = f" {unit}" if unit else ""
-        raise SettingsError(f"{name}={value!r} is out of range: allowed {lo:g} to {hi:g}{u}")
+        raise SettingsError(f"{name}={value!r} is out of range: allowed {_bound(lo)} to {_bound(hi)}{u}")
+
+
+def _bound(x: float) -> str:
+    # A whole-number bound in full (a seed's 2147483647, not 2.14748e+09); others as %g.
+    return str(x) if isinstance(x, int) else f"{x:g}"
 
 
 def check_choice(name: str, value: object, choices: typing.Iterable[object]) -> None:

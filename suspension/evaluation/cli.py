@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -34,8 +35,9 @@ from suspension.estimation.factory import ESTIMATORS
 from suspension.estimation.imu import PRESETS
 from suspension.evaluation import baseline as bl
 from suspension.evaluation.harness import ControllerResult, Episode, evaluate
+from suspension.evaluation.helpformat import HelpFormatter
 from suspension.evaluation.metrics import NUMERIC_METRICS
-from suspension.evaluation.parallel import BACKENDS
+from suspension.evaluation.parallel import BACKENDS, check_ray_address
 from suspension.evaluation.report import (
     format_csv,
     format_json,
@@ -86,8 +88,18 @@ INPUT_ERRORS = (CliError, SettingsError, SweepError, PolicyLoadError, OutputErro
 """Errors that mean the input was wrong (exit 2), as opposed to a bug (a traceback)."""
 
 
-class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Defaults shown after every flag's help; descriptions and examples kept as written."""
+class _Formatter(HelpFormatter):
+    """Defaults shown where informative; descriptions wrapped, examples kept as written."""
+
+
+def package_version() -> str:
+    """The installed package's version (its metadata), or ``unknown`` when run from a bare checkout."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("suspension")
+    except metadata.PackageNotFoundError:
+        return "unknown"
 
 
 # ----------------------------------------------------------------------------- argument types
@@ -214,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
         + "\n\ncontrollers:\n"
         + "\n".join(f"  {k}: {v}" for k, v in describe().items()),
     )
+    top.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = top.add_subparsers(dest="command", metavar="SUBCOMMAND", required=True)
 
     run = sub.add_parser(
@@ -249,7 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep = sub.add_parser(
         "sweep",
         help="one scenario field over a range, every controller, several seeds per cell",
-        description="Sweep one scenario field; each cell: the metric's mean and 95%% t interval over the episodes "
+        description="Sweep one scenario field; each cell: the metric's mean and 95% t interval over the episodes "
         "that crossed, with the failures counted.",
         formatter_class=_Formatter,
         epilog=_examples(
@@ -309,8 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     suite.add_argument(
         "--protocol",
-        default="paper",
-        help="with --faults: a comma list of protocols (registered in suspension.evaluation.faults_suite.PROTOCOLS)",
+        default=None,
+        help="with --faults: a comma list of protocols (registered in suspension.evaluation.faults_suite.PROTOCOLS; "
+        "default: paper)",
     )
     _progress_flag(suite)
     suite.set_defaults(func=_suite)
@@ -346,10 +360,13 @@ def build_parser() -> argparse.ArgumentParser:
     update.add_argument(
         "--no-rounding",
         action="store_true",
-        help="skip the reruns under other BLAS kernels (rounding spread and success range not recorded; with "
-        "--controller, only those rows are written)",
+        help="skip the reruns under other BLAS kernels (rounding spread and success range not recorded)",
     )
-    update.add_argument("--controller", default="all", help=argparse.SUPPRESS)
+    update.add_argument(
+        "--controller",
+        default="all",
+        help="with --no-rounding: a comma list of controllers to rerun and rewrite, or all",
+    )
     _progress_flag(update)
     base.set_defaults(func=_baseline)
 
@@ -472,6 +489,10 @@ def _check_counts(args: argparse.Namespace) -> None:
                 check_range(f"--{name}", getattr(args, name), *EPISODES_RANGE)
         if hasattr(args, "jobs"):
             check_range("--jobs", args.jobs, 1, 256)
+        if getattr(args, "ray_address", None) is not None:
+            if args.backend != "ray":
+                raise CliError("--ray-address needs --backend ray")
+            check_ray_address(args.ray_address)  # before anything runs or is written
     except SettingsError as exc:
         raise CliError(str(exc)) from None
 
@@ -776,6 +797,11 @@ def _suite(args: argparse.Namespace) -> int:
 
     if args.faults:
         return _faults_suite(args)
+    # Both only shape the faults suite: accepted here they were ignored and the full suite ran.
+    given = [f for f, on in (("--no-monitor", args.no_monitor), ("--protocol", args.protocol is not None)) if on]
+    if given:
+        verb = "apply" if len(given) > 1 else "applies"
+        raise CliError(f"{' and '.join(given)} {verb} to the faults suite only: add --faults")
     _check_counts(args)
     scenario = _scenario(args)
     controllers = _controllers(args.controller)
@@ -813,12 +839,12 @@ def _faults_suite(args: argparse.Namespace) -> int:
         raise CliError("--faults runs on the local backend only")
     scenario = _scenario(args)
     controllers = _controllers(args.controller)
-    protocols = [p.strip() for p in args.protocol.split(",") if p.strip()]
+    protocol = args.protocol if args.protocol is not None else "paper"
+    protocols = [p.strip() for p in protocol.split(",") if p.strip()]
     bad = [p for p in protocols if p not in fs.PROTOCOLS]
     if bad or not protocols:
         raise CliError(
-            f"--protocol {args.protocol!r}: unknown {', '.join(bad) or 'protocol'}; "
-            f"choose from {', '.join(fs.PROTOCOLS)}"
+            f"--protocol {protocol!r}: unknown {', '.join(bad) or 'protocol'}; choose from {', '.join(fs.PROTOCOLS)}"
         )
     planned = fs.plan(scenario, protocols, fs.FAULTS)  # validates every fault before anything runs
     _outputs(directory=args.out)
@@ -865,6 +891,9 @@ def _baseline(args: argparse.Namespace) -> int:
         heights, episodes, tol = doc["heights"], int(doc["episodes"]), float(doc["tolerance_deg"])
         controllers = _controllers(args.controller)
     else:
+        if not args.no_rounding and args.controller != "all":
+            # Without --no-rounding every controller is rerun under the other kernels: the list would be ignored.
+            raise CliError(f"--controller {args.controller!r} needs --no-rounding (update reruns every controller)")
         check_writable(path, directory=False)
         base = dataclasses.replace(Scenario(), seed=0)
         heights, episodes = bl.protocol_plan(protocol)
@@ -903,6 +932,26 @@ def _video(args: argparse.Namespace) -> int:
     return 0
 
 
+VIEW_HINT = f"view opens a window: run it on a desktop, or under a virtual display (xvfb-run -a {PROG} view ...)"
+
+
+def _check_display() -> None:
+    """Refuse ``view`` without a display (MuJoCo's viewer would end the process with a bare GLFW error)."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise CliError(f"no display (neither DISPLAY nor WAYLAND_DISPLAY is set): {VIEW_HINT}")
+    try:
+        import glfw
+    except ImportError:
+        return  # the viewer reports it
+    import warnings
+
+    # GLFW warns and returns False when it cannot open the display; initialised once, the viewer reuses it.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if not glfw.init():
+            raise CliError(f"cannot open the display {os.environ.get('DISPLAY', '')!r}: {VIEW_HINT}")
+
+
 def _view(args: argparse.Namespace) -> int:
     import mujoco.viewer
 
@@ -922,6 +971,7 @@ def _view(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
     _for_rover(names, scenario.rover, explicit=True)
     kwargs = _policy_kwargs(args, names)
+    _check_display()
     ctrl: Controller = make(names[0], **kwargs.get(names[0], {}))
     loop = build_loop(scenario, ctrl.actuation, scenario.seed)
     obs = loop.reset(seed=scenario.seed, speed=scenario.speed)
@@ -967,8 +1017,11 @@ def _with_default_subcommand(argv: list[str]) -> list[str]:
         # argparse drops a bare "--" value and keeps the default: refuse it rather than run on a guess.
         if token.startswith("--") and token.endswith("=--"):
             raise CliError(f"{token}: '--' is not a value for {token.split('=', 1)[0]}")
-    if argv and argv[0] in (*SUBCOMMANDS, "-h", "--help"):
+    if argv and argv[0] in (*SUBCOMMANDS, "-h", "--help", "--version"):
         return argv
+    if argv and not argv[0].startswith("-"):
+        # run takes no positional argument: a bare first word is a mistyped subcommand, not run's argument.
+        raise CliError(f"unknown subcommand {argv[0]!r}: choose one of {', '.join(SUBCOMMANDS)} (see {PROG} --help)")
     # A run invocation: the former single parser's mode flags are subcommands now.
     for flag, replacement in LEGACY_FLAGS.items():
         if any(a == flag or a.startswith(flag + "=") for a in argv):

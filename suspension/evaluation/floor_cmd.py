@@ -15,6 +15,7 @@ import csv
 import dataclasses
 import json
 import math
+import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -29,6 +30,7 @@ from suspension.evaluation.floor import (
     least_link_limit,
     mechanism_floor,
 )
+from suspension.evaluation.helpformat import HelpFormatter
 from suspension.evaluation.sweep import parse_values
 from suspension.outputs import check_writable, write_files
 from suspension.settings import SettingsError, check_range
@@ -218,7 +220,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``floor`` subcommand to an ``argparse`` subparsers object."""
     p = subparsers.add_parser(
         "floor",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
         help="the mechanism's floor on peak pitch, and where each controller loses to it",
         description=(
             "The quasi-static floor on peak chassis pitch over a step: the least peak pitch any controller "
@@ -248,19 +250,38 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--lifted", action="store_true", help="also the lifted-wheel floor (one wheel per side may lift)")
     p.add_argument("--margin", default="0,0.02,0.05,0.1", metavar="M,...", help="stability margins for --lifted, m")
     p.add_argument("--payload-kg", type=float, default=0.0, metavar="KG", help="payload for --lifted's centre of mass")
-    p.add_argument("--results", type=Path, metavar="DIR", help="a `run --out` directory: its traces against the floor")
+    p.add_argument(
+        "--results", type=Path, metavar="DIR", help="a directory written by run --out: its traces against the floor"
+    )
     p.add_argument("--format", default="table", help=f"stdout format: {', '.join(FORMATS)}")
     p.add_argument("--jobs", type=int, default=1, help="parallel processes for sweeps and margins")
     p.add_argument("--out", type=Path, metavar="DIR", help="write floor.md (and floor.png, phases.png) here")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (the bars go to stderr)")
     p.set_defaults(func=run)
     return p
 
 
-def _map(fn: Any, items: list[Any], jobs: int) -> list[Any]:
-    if jobs <= 1 or len(items) <= 1:
-        return [fn(i) for i in items]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(items))) as pool:
-        return list(pool.map(fn, items))
+def _bar(total: int, desc: str, progress: bool) -> Any:
+    """A tqdm bar on stderr (stdout keeps only the tables); disabled for one item or ``--no-progress``."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, disable=not progress or total <= 1)
+
+
+def _map(fn: Any, items: list[Any], jobs: int, desc: str = "", progress: bool = False) -> list[Any]:
+    """``[fn(i) for i in items]``, on ``jobs`` processes, in order, with a progress bar."""
+    out: list[Any] = []
+    with _bar(len(items), desc, progress) as bar:
+        if jobs <= 1 or len(items) <= 1:
+            for i in items:
+                out.append(fn(i))
+                bar.update()
+            return out
+        with ProcessPoolExecutor(max_workers=min(jobs, len(items))) as pool:
+            for r in pool.map(fn, items):
+                out.append(r)
+                bar.update()
+    return out
 
 
 def _lifted(args: tuple[float, float, Mechanism, float]) -> Any:
@@ -288,7 +309,8 @@ def run(args: argparse.Namespace) -> int:
         check_writable(args.out, directory=True)  # before any computing; nothing is created yet
 
     # ---- compute everything before writing anything
-    points = _map(_compute, cells, args.jobs)
+    progress = not args.no_progress
+    points = _map(_compute, cells, args.jobs, "floor", progress)
     md = args.format == "markdown" or args.out is not None
     doc: dict[str, Any] = {"floor": [], "target": [], "lifted": [], "phases": []}
     sections: list[tuple[str, str]] = []
@@ -325,10 +347,13 @@ def run(args: argparse.Namespace) -> int:
     heights = sorted({c.height for c in cells}) if param != "step_height" else [c.height for c in cells]
     if args.target is not None:
         trows = []
+        bar = _bar(len(heights), "least link range", progress)
         for h in heights:
             need = least_link_limit(args.target, h, mech0)
+            bar.update()
             doc["target"].append({"height_m": h, "target_deg": args.target, "least_link_limit_deg": need})
             trows.append([f"{h:g}", f"{args.target:g}", "beyond +/-90" if need is None else f"+/-{need:.1f}"])
+        bar.close()
         sections.append(
             (
                 f"Least link range for a floor of {args.target:g} deg (other settings as above, 0.25 deg bisection)",
@@ -338,7 +363,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.lifted:
         jobs = [(h, m, mech0, args.payload_kg) for h in heights if h > 0 for m in margins]
-        lifted = _map(_lifted, jobs, args.jobs)
+        lifted = _map(_lifted, jobs, args.jobs, "lifted-wheel floor", progress)
         lrows = []
         for (h, m, _, _), lf in zip(jobs, lifted, strict=True):
             b = lf.binding

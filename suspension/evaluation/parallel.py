@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import sys
 import threading
 from collections.abc import Callable, Sequence
@@ -22,7 +23,7 @@ from typing import Any
 from suspension.controllers import Controller, fingerprint, make
 from suspension.controllers.base import label
 from suspension.evaluation.harness import Episode, run_episode
-from suspension.settings import check_choice, check_range
+from suspension.settings import SettingsError, check_choice, check_range
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.scenario import Scenario
 
@@ -186,15 +187,49 @@ def _run_pool(
             signal.signal(signal.SIGTERM, previous)
 
 
+RAY_CONNECT_TIMEOUT = 5.0
+"""Seconds to wait for a Ray cluster's port to answer before giving up (Ray itself retries for minutes)."""
+
+
+def check_ray_address(address: str, timeout: float = RAY_CONNECT_TIMEOUT) -> None:
+    """Raise :class:`SettingsError` unless something listens at ``address`` (``HOST:PORT`` or ``ray://HOST:PORT``).
+
+    ``auto`` (Ray finds the local cluster) is left to Ray. The check is one TCP connection, bounded by ``timeout``.
+    """
+    if address == "auto":
+        return
+    host, sep, port = address.split("://", 1)[-1].rpartition(":")
+    if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise SettingsError(
+            f"--ray-address {address!r}: expected HOST:PORT with a port 1 to 65535 (e.g. 127.0.0.1:6379), "
+            "ray://HOST:PORT or auto"
+        )
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise SettingsError(
+            f"--ray-address {address}: no Ray cluster answers there within {timeout:g} s "
+            f"({exc.strerror or exc}); start one (ray start --head) or drop --ray-address to start a local instance"
+        ) from None
+
+
 def _run_ray(jobs: Sequence[Job], jobs_n: int, address: str | None, done: Callable[[int, JobResult], None]) -> None:
     try:
         import ray
     except ImportError:
         raise RuntimeError("--backend ray needs Ray: pip install 'suspension[ray]'") from None
+    if address and not ray.is_initialized():
+        check_ray_address(address)
     started = False
     if not ray.is_initialized():
         if address:
-            ray.init(address=address, log_to_driver=False)
+            try:
+                ray.init(address=address, log_to_driver=False)
+            except (ConnectionError, RuntimeError) as exc:  # a port that answers but is no Ray cluster
+                raise SettingsError(
+                    f"--ray-address {address}: not a Ray cluster ({str(exc).splitlines()[0]})"
+                ) from None
         else:
             ray.init(num_cpus=jobs_n, include_dashboard=False, log_to_driver=False)
         started = True

@@ -35,13 +35,23 @@ class UsageError(Exception):
     """A command-line value that cannot be used; the message names it and why."""
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("suspension")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="suspension-train",
-        description=__doc__.split("\n\n")[0],
+        description=__doc__.split("\n\n")[0].replace("``", ""),  # the docstring's RST markup, not for a terminal
         epilog="examples:\n" + __doc__.split("Examples::\n\n")[1].split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     p.add_argument("--algo", choices=ALGOS, default="sac", help="algorithm (default: sac)")
     p.add_argument("--config", help="YAML run configuration (default: the packaged configs/<algo>.yaml)")
     p.add_argument("--timesteps", type=int, help="environment steps (default: from the config)")
