@@ -781,7 +781,7 @@ def _sweep(args: argparse.Namespace) -> int:
                     cells,
                     spec,
                     args.metric,
-                    f"{args.metric} against {sw.AXIS_LABELS.get(spec.param, spec.param)}",
+                    f"{sw.metric_label(args.metric)} against {sw.AXIS_LABELS.get(spec.param, spec.param)}",
                     limit=PITCH_LIMIT_DEG if pitch else None,
                     limit_label="paper's 20 deg limit" if pitch else None,
                 ),

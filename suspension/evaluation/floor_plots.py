@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
+from suspension.evaluation import palette
 from suspension.evaluation.floor import Mechanism
 from suspension.evaluation.floor_phases import PHASES, floor_along
 
@@ -72,11 +73,10 @@ def phases_png(
         mechanism: The rover's mechanism (default: the shipped one).
     """
     fig, axes = plt.subplots(1, 3, figsize=(12, 4), sharey=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for n, (label, tr) in enumerate(traces.items()):
+    colours = palette.colors(list(traces))  # the controllers' colours of every other figure
+    for col, (label, tr) in zip(colours, traces.items(), strict=True):
         phase, floor, xw = floor_along(dict(tr), face_x, step_height, mechanism)
         pitch = np.degrees(np.abs(np.asarray(tr["pitch_true"], float)))
-        col = colours[n % len(colours)]
         labelled = False
         for w, ax in enumerate(axes):
             sel = (phase == 2 * w) | (phase == 2 * w + 1)

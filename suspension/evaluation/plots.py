@@ -37,6 +37,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from suspension.controllers.base import LINK_LIMIT
+from suspension.evaluation import palette
 from suspension.evaluation.harness import ControllerResult, Episode
 from suspension.evaluation.metrics import PITCH_LIMIT_DEG
 from suspension.sim.scene import WHEEL_RADIUS, front_axle_x
@@ -154,9 +155,35 @@ def _controller_label(r: ControllerResult, metric: str, name: str, unit: str, fm
     return f"{head}, {name} {vals.mean():{fmt}} {unit} (range {vals.min():{fmt}} to {vals.max():{fmt}})"
 
 
-def _draw_episodes(ax: Any, r: ControllerResult, axis: _Axis, y_of: Any, color: str, label: str) -> list[Episode]:
+COINCIDENT_LS = (0, (5, 3))
+"""The mean line of a controller whose every episode draws the same curve as an earlier one's (dashed, so both
+colours show)."""
+
+
+def _coincides(results: Sequence[ControllerResult], y_of: Any) -> list[str | None]:
+    """For each result, the earlier one whose every episode (seed, outcome, curve) is the same, or ``None``.
+
+    pid and sac, for one, can drive identical episodes (the residual policy adds nothing on a world); drawn
+    alike, the later line would hide the earlier one.
+    """
+
+    def same(a: ControllerResult, b: ControllerResult) -> bool:
+        return len(a.episodes) == len(b.episodes) and all(
+            ea.seed == eb.seed
+            and outcome(ea.metrics) == outcome(eb.metrics)
+            and np.array_equal(np.asarray(y_of(ea), float), np.asarray(y_of(eb), float), equal_nan=True)
+            for ea, eb in zip(a.episodes, b.episodes, strict=True)
+        )
+
+    return [next((results[i].controller for i in range(j) if same(results[i], r)), None) for j, r in enumerate(results)]
+
+
+def _draw_episodes(
+    ax: Any, r: ControllerResult, axis: _Axis, y_of: Any, color: str, label: str, ls: Any = "-"
+) -> list[Episode]:
     """One controller: mean and min-max shade of its crossed episodes, each failed one dashed.
 
+    ``ls`` is the mean line's style (:data:`COINCIDENT_LS` for a curve an earlier controller already drew).
     Returns the failed episodes (their ends carry a red marker).
     """
     failed = [e for e in r.episodes if outcome(e.metrics) != "crossed"]
@@ -169,7 +196,7 @@ def _draw_episodes(ax: Any, r: ControllerResult, axis: _Axis, y_of: Any, color: 
         hi_j = min(len(y) - 1 - ki for y, ki in zip(ys, k, strict=True))
         xc = axis.x(good[0])[k[0] + lo_j : k[0] + hi_j + 1]
         stack = np.stack([y[ki + lo_j : ki + hi_j + 1] for y, ki in zip(ys, k, strict=True)])
-        ax.plot(xc, stack.mean(axis=0), color=color, lw=1.8, label=label)
+        ax.plot(xc, stack.mean(axis=0), color=color, lw=1.8, ls=ls, label=label)
         labelled = True
         if len(good) > 1:
             ax.fill_between(xc, stack.min(axis=0), stack.max(axis=0), color=color, alpha=0.22, lw=0)
@@ -223,9 +250,12 @@ def _finish(fig: Figure, ax: Any, axis: _Axis, extra: list[Any], title: str) -> 
     fig.tight_layout()
 
 
+def _twin_note(twin: str | None) -> str:
+    return "" if twin is None else f" (coincides with {twin}: dashed)"
+
+
 def _colors(results: Sequence[ControllerResult]) -> list[str]:
-    cycle = [c for c in plt.rcParams["axes.prop_cycle"].by_key()["color"] if c != "#d62728"]  # red marks failure
-    return [cycle[i % len(cycle)] for i in range(len(results))]
+    return palette.colors([r.controller for r in results])  # the same controller, the same colour everywhere
 
 
 def pitch_figure(results: Sequence[ControllerResult], scenario: Scenario, *, floor_deg: float | None = None) -> Figure:
@@ -239,9 +269,10 @@ def pitch_figure(results: Sequence[ControllerResult], scenario: Scenario, *, flo
     fig, ax = plt.subplots(figsize=(11.5, 4.8))
     axis = _axis(results, scenario)
     failed: list[Episode] = []
-    for r, color in zip(results, _colors(results), strict=True):
-        label = _controller_label(r, "peak_pitch_deg", "peak |pitch|", "deg")
-        failed += _draw_episodes(ax, r, axis, lambda e: np.degrees(e.trace["pitch_true"]), color, label)
+    pitch = lambda e: np.degrees(e.trace["pitch_true"])  # noqa: E731
+    for r, color, twin in zip(results, _colors(results), _coincides(results, pitch), strict=True):
+        label = _controller_label(r, "peak_pitch_deg", "peak |pitch|", "deg") + _twin_note(twin)
+        failed += _draw_episodes(ax, r, axis, pitch, color, label, COINCIDENT_LS if twin else "-")
     for sign in (1, -1):
         ax.axhline(
             sign * PITCH_LIMIT_DEG,
@@ -275,9 +306,10 @@ def speed_figure(results: Sequence[ControllerResult], scenario: Scenario) -> Fig
     fig, ax = plt.subplots(figsize=(11.5, 4.8))
     axis = _axis(results, scenario)
     failed: list[Episode] = []
-    for r, color in zip(results, _colors(results), strict=True):
-        label = _controller_label(r, "speed_min_ms", "min traversal speed", "m/s", ".2f")
-        failed += _draw_episodes(ax, r, axis, lambda e: e.trace["speed"], color, label)
+    speed = lambda e: e.trace["speed"]  # noqa: E731
+    for r, color, twin in zip(results, _colors(results), _coincides(results, speed), strict=True):
+        label = _controller_label(r, "speed_min_ms", "min traversal speed", "m/s", ".2f") + _twin_note(twin)
+        failed += _draw_episodes(ax, r, axis, speed, color, label, COINCIDENT_LS if twin else "-")
     ax.axhline(scenario.speed, color="0.25", lw=1.0, ls=":", label=f"commanded {scenario.speed:.2f} m/s")
     ax.axhline(0.0, color="black", lw=0.5)
     ax.set_ylabel("forward chassis speed (m/s)")
@@ -313,6 +345,22 @@ def links_figure(results: Sequence[ControllerResult], scenario: Scenario) -> Fig
     for row, r in zip(axes, results, strict=False):
         ep = worst_episode(r)
         x = axis.x(ep)
+        if scenario.rover != "fivebar":
+            # The rocker-bogie has rockers and bogies but no control links: its link traces are placeholder zeros.
+            for ax in row:
+                ax.text(
+                    0.5,
+                    0.5,
+                    f"the {scenario.rover} has no control links",
+                    transform=ax.transAxes,
+                    ha="center",
+                    va="center",
+                    fontsize=10,
+                    color="0.3",
+                )
+                ax.set_yticks([])
+            row[0].set_ylabel(f"{r.controller}, seed {ep.seed}", fontsize=8.5)
+            continue
         end_mark = FAIL_MARKERS.get(outcome(ep.metrics), "x") if outcome(ep.metrics) != "crossed" else None
         for ax, (left, right) in zip(row, pair.values(), strict=True):
             for side, ls, color in ((left, "-", "tab:blue"), (right, "--", "tab:orange")):

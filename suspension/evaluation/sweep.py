@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from suspension.controllers import fingerprint
+from suspension.evaluation import palette
 from suspension.evaluation.harness import count_outcomes
 from suspension.evaluation.parallel import Job, JobResult, run_jobs
 from suspension.outputs import atomic_write
@@ -360,6 +361,30 @@ AXIS_LABELS = {
 """The x-axis label, with its unit, of each sweepable field (units as in :class:`Scenario`)."""
 
 
+UNITS = {
+    "deg": "deg",
+    "dps": "deg/s",
+    "ms": "m/s",
+    "ms2": "m/s^2",
+    "s": "s",
+    "j": "J",
+    "nm": "N m",
+    "mm": "mm",
+    "us": "us",
+    "cm": "cm",
+}
+"""A metric name's unit suffix and how an axis says it."""
+
+
+def metric_label(metric: str) -> str:
+    """An axis label for a metric: ``peak_pitch_deg`` -> ``peak pitch, deg`` (a name without a unit: spaced)."""
+    words = metric.split("_")
+    unit = UNITS.get(words[-1]) if len(words) > 1 else None
+    if unit is None:
+        return " ".join(words)
+    return f"{' '.join(words[:-1])}, {unit}"
+
+
 def plot_figure(
     cells: Sequence[Cell],
     sweep: Sweep,
@@ -377,7 +402,7 @@ def plot_figure(
     Args:
         cells: The sweep's cells.
         sweep: The sweep they came from.
-        metric: The y-axis label (metric and unit).
+        metric: The metric (its axis label: :func:`metric_label`).
         title: The figure title.
         limit: A horizontal limit to draw (e.g. the paper's 20 deg on peak pitch), or ``None``.
         limit_label: Its legend label (default ``"limit <value>"``).
@@ -396,15 +421,27 @@ def plot_figure(
     xs_all = list(sweep.values)
     pos = xs_all if numeric else list(range(len(xs_all)))
     fig, ax = plt.subplots(figsize=(9.5, 4.6))
-    cycle = [c for c in plt.rcParams["axes.prop_cycle"].by_key()["color"] if c != "#d62728"]  # red marks failure
     seeds = sorted({x.episodes for x in cells})
     any_failed = False
-    for i, c in enumerate(dict.fromkeys(x.controller for x in cells)):
-        color = cycle[i % len(cycle)]
+    names = list(dict.fromkeys(x.controller for x in cells))
+    drawn: dict[str, list[tuple[Any, ...]]] = {}
+    for c, color in zip(names, palette.colors(names), strict=True):
         row = [next(x for x in cells if x.value == v and x.controller == c) for v in xs_all]
         ok = sum(r.successes for r in row)
         n = sum(r.episodes for r in row)
-        ax.plot(pos, [r.mean for r in row], "o-", color=color, label=f"{c}: {ok}/{n} episodes crossed")
+        # A controller whose every cell equals an earlier one's (pid and sac can) is dashed, so neither hides.
+        summary = [(r.mean, r.low, r.high, r.successes, r.episodes) for r in row]
+        twin = next((d for d, other in drawn.items() if other == summary), None)
+        drawn[c] = summary
+        note = "" if twin is None else f" (coincides with {twin}: dashed)"
+        ax.plot(
+            pos,
+            [r.mean for r in row],
+            marker="o",
+            ls=(0, (5, 3)) if twin else "-",
+            color=color,
+            label=f"{c}: {ok}/{n} episodes crossed{note}",
+        )
         ax.fill_between(pos, [r.low for r in row], [r.high for r in row], color=color, alpha=0.2, lw=0)
         for p, r in zip(pos, row, strict=True):
             if r.successes < r.episodes and math.isfinite(r.mean):
@@ -422,7 +459,7 @@ def plot_figure(
         ax.axhline(limit, color="0.25", lw=1.0, ls=":", label=limit_label or f"limit {limit:g}")
     if not numeric:
         ax.set_xticks(pos, [str(v) for v in xs_all])
-    ax.set(xlabel=AXIS_LABELS.get(sweep.param, sweep.param), ylabel=metric, title=title)
+    ax.set(xlabel=AXIS_LABELS.get(sweep.param, sweep.param), ylabel=metric_label(metric), title=title)
     ax.grid(alpha=0.3)
     n_txt = "/".join(map(str, seeds))
     extra: list[Any] = [Patch(color="0.5", alpha=0.3, label=f"95% t interval of the mean over {n_txt} seeds")]
