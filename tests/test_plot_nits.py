@@ -68,3 +68,18 @@ def test_the_rocker_bogie_links_figure_draws_no_control_links():
     assert not any(lab.startswith(("measured", "commanded")) for lab in labels), labels
     assert any("has no control links" in t.get_text() for ax in fig.axes for t in ax.texts)
     plt.close(fig)
+
+
+def test_the_phases_figure_dots_a_coinciding_trace(passive, monkeypatch):
+    from suspension.evaluation import floor_plots
+    from suspension.sim.scene import front_axle_x
+
+    figs = []
+    monkeypatch.setattr(floor_plots, "_png", lambda fig: figs.append(fig) or b"")
+    tr = passive.episodes[0].trace
+    floor_plots.phases_png({"pid": tr, "sac": tr}, front_axle_x() + SCEN.approach, SCEN.step_height)
+    labels = {ln.get_label(): ln for ax in figs[0].axes for ln in ax.get_lines()}
+    assert labels["pid"].get_linestyle() == "-"
+    twin = labels["sac (coincides with pid: dotted)"]
+    assert twin.get_linestyle() != "-"
+    plt.close(figs[0])

@@ -74,16 +74,23 @@ def phases_png(
     """
     fig, axes = plt.subplots(1, 3, figsize=(12, 4), sharey=True)
     colours = palette.colors(list(traces))  # the controllers' colours of every other figure
+    seen: dict[str, NDArray[np.float64]] = {}
     for col, (label, tr) in zip(colours, traces.items(), strict=True):
         phase, floor, xw = floor_along(dict(tr), face_x, step_height, mechanism)
         pitch = np.degrees(np.abs(np.asarray(tr["pitch_true"], float)))
+        # A trace identical to an earlier one (pid and sac can be) is dotted, so neither hides the other.
+        twin = next((k for k, v in seen.items() if np.array_equal(v, pitch, equal_nan=True)), None)
+        seen[label] = pitch
+        style = (0, (1.5, 1.5)) if twin else "-"
+        if twin:
+            label = f"{label} (coincides with {twin}: dotted)"
         labelled = False
         for w, ax in enumerate(axes):
             sel = (phase == 2 * w) | (phase == 2 * w + 1)
             if not np.any(sel):
                 continue
             order = np.argsort(xw[sel])
-            ax.plot(xw[sel][order], pitch[sel][order], color=col, lw=1.2, label=None if labelled else label)
+            ax.plot(xw[sel][order], pitch[sel][order], color=col, lw=1.2, ls=style, label=None if labelled else label)
             labelled = True
             ax.plot(xw[sel][order], floor[sel][order], color=col, lw=0.9, ls="--")
     for w, ax in enumerate(axes):
