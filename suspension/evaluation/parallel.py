@@ -11,16 +11,19 @@ recompile the model or reload a policy for every episode.
 from __future__ import annotations
 
 import os
+import signal
+import socket
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-from suspension.controllers import Controller, make
+from suspension.controllers import Controller, fingerprint, make
 from suspension.controllers.base import label
 from suspension.evaluation.harness import Episode, run_episode
-from suspension.settings import check_choice, check_range
+from suspension.settings import SettingsError, check_choice, check_range
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.scenario import Scenario
 
@@ -54,7 +57,7 @@ class JobResult:
     """The controller's actuation (which plant the episode ran on)."""
 
 
-_CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...]], Controller] = {}
+_CONTROLLERS: dict[tuple[str, tuple[tuple[str, Any], ...], str], Controller] = {}
 _LOOPS: dict[tuple[Scenario, str, Any], ClosedLoop] = {}
 
 
@@ -67,7 +70,8 @@ def run_job(job: Job) -> JobResult:
 
 def run_job_episode(job: Job) -> tuple[Episode, Controller]:
     """The episode of ``job`` (trace included) and its controller, with this process's cached controllers and loops."""
-    key = (job.controller, job.controller_kwargs)
+    # The files the controller reads are in the key: a retuned YAML builds a new controller, not the cached one.
+    key = (job.controller, job.controller_kwargs, repr(fingerprint(job.controller, **dict(job.controller_kwargs))))
     ctrl = _CONTROLLERS.get(key)
     if ctrl is None:
         ctrl = _CONTROLLERS[key] = make(job.controller, **dict(job.controller_kwargs))
@@ -128,18 +132,86 @@ def run_jobs(
         for i, job in enumerate(jobs):
             done(i, work(job))
     else:
-        import multiprocessing as mp
-
-        # fork: workers start in milliseconds and inherit the imported modules.
-        with ProcessPoolExecutor(
-            max_workers=jobs_n, mp_context=mp.get_context("fork"), initializer=_init_worker
-        ) as pool:
-            futures = {pool.submit(work, job): i for i, job in enumerate(jobs)}
-            from concurrent.futures import as_completed
-
-            for fut in as_completed(futures):
-                done(futures[fut], fut.result())
+        _run_pool(jobs, jobs_n, work, done)
     return [r for r in results if r is not None]
+
+
+def _init_pool_worker() -> None:
+    _init_worker()
+    # A terminal's Ctrl-C reaches every process of the group: the main process alone handles it (below).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def _run_pool(
+    jobs: Sequence[Job], jobs_n: int, work: Callable[[Job], JobResult], done: Callable[[int, JobResult], None]
+) -> None:
+    """The jobs on a local process pool; an interrupt (SIGINT, or SIGTERM) ends every worker at once.
+
+    Leaving the executor's ``with`` block on an interrupt would wait for every queued job (the sweep ran on for
+    minutes after Ctrl-C): the queued ones are cancelled and the running workers terminated instead, with
+    further signals ignored until they are gone (a second Ctrl-C no longer interrupts the cleanup).
+    """
+    import multiprocessing as mp
+    from concurrent.futures import as_completed
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt) if main else None
+    # fork: workers start in milliseconds and inherit the imported modules.
+    pool = ProcessPoolExecutor(max_workers=jobs_n, mp_context=mp.get_context("fork"), initializer=_init_pool_worker)
+    try:
+        futures = {pool.submit(work, job): i for i, job in enumerate(jobs)}
+        for fut in as_completed(futures):
+            done(futures[fut], fut.result())
+    except BaseException:
+        interrupt = signal.getsignal(signal.SIGINT)
+        if main:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        try:
+            # The executor has no public way to stop running workers before Python 3.14's terminate_workers().
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, interrupt)
+        raise
+    else:
+        pool.shutdown(wait=True)
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+RAY_CONNECT_TIMEOUT = 5.0
+"""Seconds to wait for a Ray cluster's port to answer before giving up (Ray itself retries for minutes)."""
+
+
+def check_ray_address(address: str, timeout: float = RAY_CONNECT_TIMEOUT) -> None:
+    """Raise :class:`SettingsError` unless something listens at ``address`` (``HOST:PORT`` or ``ray://HOST:PORT``).
+
+    ``auto`` (Ray finds the local cluster) is left to Ray. The check is one TCP connection, bounded by ``timeout``.
+    """
+    if address == "auto":
+        return
+    host, sep, port = address.split("://", 1)[-1].rpartition(":")
+    if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise SettingsError(
+            f"--ray-address {address!r}: expected HOST:PORT with a port 1 to 65535 (e.g. 127.0.0.1:6379), "
+            "ray://HOST:PORT or auto"
+        )
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise SettingsError(
+            f"--ray-address {address}: no Ray cluster answers there within {timeout:g} s "
+            f"({exc.strerror or exc}); start one (ray start --head) or drop --ray-address to start a local instance"
+        ) from None
 
 
 def _run_ray(jobs: Sequence[Job], jobs_n: int, address: str | None, done: Callable[[int, JobResult], None]) -> None:
@@ -147,10 +219,17 @@ def _run_ray(jobs: Sequence[Job], jobs_n: int, address: str | None, done: Callab
         import ray
     except ImportError:
         raise RuntimeError("--backend ray needs Ray: pip install 'suspension[ray]'") from None
+    if address and not ray.is_initialized():
+        check_ray_address(address)
     started = False
     if not ray.is_initialized():
         if address:
-            ray.init(address=address, log_to_driver=False)
+            try:
+                ray.init(address=address, log_to_driver=False)
+            except (ConnectionError, RuntimeError) as exc:  # a port that answers but is no Ray cluster
+                raise SettingsError(
+                    f"--ray-address {address}: not a Ray cluster ({str(exc).splitlines()[0]})"
+                ) from None
         else:
             ray.init(num_cpus=jobs_n, include_dashboard=False, log_to_driver=False)
         started = True

@@ -21,6 +21,7 @@ created it, and exits with status 130.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -34,13 +35,23 @@ class UsageError(Exception):
     """A command-line value that cannot be used; the message names it and why."""
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("suspension")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="suspension-train",
-        description=__doc__.split("\n\n")[0],
+        description=__doc__.split("\n\n")[0].replace("``", ""),  # the docstring's RST markup, not for a terminal
         epilog="examples:\n" + __doc__.split("Examples::\n\n")[1].split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     p.add_argument("--algo", choices=ALGOS, default="sac", help="algorithm (default: sac)")
     p.add_argument("--config", help="YAML run configuration (default: the packaged configs/<algo>.yaml)")
     p.add_argument("--timesteps", type=int, help="environment steps (default: from the config)")
@@ -252,9 +263,14 @@ def _run_seeds(args: argparse.Namespace, cfg: Any, out: Path, plan: tuple[list[i
     seeds, worlds = plan
     try:
         summary = run_seeds(args.algo, cfg, out, seeds, jobs=args.jobs, worlds=worlds, argv=argv)
-    except KeyboardInterrupt:
-        print(f"interrupted: the finished seeds' directories under {out} are kept", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(
+            f"interrupted ({signal.Signals(signum).name}): every worker stopped; the finished seeds' directories "
+            f"under {out} are kept (an unfinished seed's is removed)",
+            file=sys.stderr,
+        )
+        return 128 + signum
     print(summary_markdown(summary))
     print(f"wrote {out / 'summary.json'}, {out / 'summary.md'}")
     if args.ship:
