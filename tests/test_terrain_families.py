@@ -187,3 +187,36 @@ def test_the_suite_runs_any_terrain_and_refuses_an_unknown_one(capsys):
     assert "Suite terrains: ditch 0.40 m wide, 0.20 m deep, three rocks" in out
     assert main(["suite", "--terrain", "moon", "--seeds", "1", "--no-progress"]) == 2
     assert "unknown moon" in capsys.readouterr().err
+
+
+def test_floor_prints_a_terrain_worlds_own_floor_the_episode_carries(capsys):
+    """``floor --terrain ditch --seed 4`` is world 4 of the terrain protocol: its floor is the one the episode
+    run on that world carries in its metrics."""
+    from suspension.controllers import make
+    from suspension.evaluation.harness import run_episode
+
+    assert main(["floor", "--terrain", "ditch", "--seed", "4"]) == 0
+    out = capsys.readouterr().out
+    first = out.splitlines()[0]
+    assert first.startswith("world: ditch 0.53 m wide")
+    world = TERRAIN.world(Scenario(), 4)
+    assert world.terrain == "ditch"
+    ep = run_episode(make("passive"), world, 4)
+    assert f"pitch floor {ep.metrics['floor_deg']:.2f} deg" in out
+    assert f"roll floor {ep.metrics['roll_floor_deg']:.2f} deg" in out
+    assert "| chassis x m | pitch deg | roll deg |" in out
+    assert main(["floor", "--terrain", "moon"]) == 2
+
+
+def test_a_closed_pipe_is_no_traceback():
+    import subprocess
+    import sys
+
+    code = "import sys; from suspension.evaluation.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run(
+        # `true` exits without reading: the command's output meets a closed pipe (EPIPE) every time.
+        f"{sys.executable} -c '{code}' floor --terrain flat | true",
+        shell=True, capture_output=True, text=True, timeout=120, check=False,
+    )
+    assert proc.returncode == 0
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr

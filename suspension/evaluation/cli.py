@@ -1066,6 +1066,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"{PROG}: simulation diverged: {exc}", file=sys.stderr)
         return 3
+    except BrokenPipeError:
+        # The reader went away (``| head``): no traceback. Python would retry the flush at exit and fail
+        # again, so point stdout at nothing first.
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):  # a stdout without a file descriptor (a test's capture)
+            pass
+        return 0
 
 
 if __name__ == "__main__":

@@ -233,7 +233,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             "examples:\n"
             "  suspension-eval floor --sweep link_limit=37:90:5 --target 10.73 --out floor/\n"
             "  suspension-eval floor --lifted --margin 0,0.02,0.05,0.1 --heights 0.32\n"
-            "  suspension-eval floor --results results/ --out floor/"
+            "  suspension-eval floor --results results/ --out floor/\n"
+            "  suspension-eval floor --terrain ditch --seed 4            # one terrain world's own floor profile"
         ),
     )
     p.add_argument("--heights", default=",".join(f"{h:g}" for h in PAPER_FLOOR_HEIGHTS), help="step heights, m")
@@ -257,6 +258,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=1, help="parallel processes for sweeps and margins")
     p.add_argument("--out", type=Path, metavar="DIR", help="write floor.md (and floor.png, phases.png) here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (the bars go to stderr)")
+    p.add_argument(
+        "--terrain",
+        metavar="FAMILY",
+        help="instead: the floor profile of one terrain-protocol world of this family (its own floor, any terrain)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="with --terrain: the world's episode seed")
     p.set_defaults(func=run)
     return p
 
@@ -291,10 +298,63 @@ def _lifted(args: tuple[float, float, Mechanism, float]) -> Any:
     return lifted_floor(h, m, mech, payload_kg=payload)
 
 
+def world_profile(family: str, seed: int, step: float = 0.1) -> tuple[Any, Any, list[str]]:
+    """One terrain-protocol world of ``family`` and its floor profile, as printable lines.
+
+    The world is the terrain protocol restricted to ``family`` at ``seed``: for a seed whose turn is that
+    family in the full cycle (``seed mod 9``), exactly the world ``run --protocol terrain`` drives.
+
+    Args:
+        family: A terrain family (:data:`suspension.task.terrains.FAMILIES`).
+        seed: The episode seed.
+        step: Spacing of the printed chassis positions, m.
+
+    Returns:
+        The world (a scenario), its :class:`~suspension.evaluation.world_floor.WorldFloor` and the lines.
+    """
+    from suspension.evaluation.world_floor import world_floor
+    from suspension.sim.scene import front_axle_x
+    from suspension.task.protocol import load
+    from suspension.task.scenario import Scenario
+
+    check_range("seed", seed, 0, 2**31 - 1)
+    world = load("terrain").restricted((family,)).world(Scenario(), seed)
+    terrain = world.build_terrain(seed)
+    wf = world_floor(terrain)
+    start = front_axle_x() + world.approach
+    params = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in world.terrain_params
+                       if k != "rocks")
+    lines = [
+        f"world: {world.caption()} (seed {seed}{'; ' + params if params else ''}), "
+        f"course start {start:.3f} m (the front axle {world.approach:.2f} m ahead at rest)",
+        *wf.lines(),
+        "",
+        "least |pitch| and |roll| with every wheel on the terrain, by the chassis centre's position past the course "
+        "start (m):",
+        "",
+        "| chassis x m | pitch deg | roll deg |",
+        "|---|---|---|",
+    ]
+    shown = -math.inf
+    for x, p, r in zip(wf.chassis_x, wf.pitch_at_x, wf.roll_at_x, strict=True):
+        # From the front wheels a wheel radius before the course start: the level run-up before it says nothing.
+        if x - start >= -(front_axle_x() + 0.15) and x - shown >= step - 1e-9:
+            lines.append(f"| {x - start:+.2f} | {p:.2f} | {r:.2f} |")
+            shown = x
+    return world, wf, lines
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the ``floor`` subcommand (errors raise :class:`SettingsError`)."""
     from suspension.settings import check_choice
 
+    if args.terrain is not None:
+        from suspension.task.terrains import FAMILIES
+
+        check_choice("terrain family", args.terrain, FAMILIES)
+        _, _, lines = world_profile(args.terrain, args.seed)
+        print("\n".join(lines))
+        return 0
     check_choice("format", args.format, FORMATS)
     check_range("jobs", args.jobs, *JOBS_RANGE)
     if args.target is not None:
