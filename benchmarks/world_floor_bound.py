@@ -7,7 +7,7 @@ samples with all six wheels down and, where such a sample lies where the floor b
 over the floor (:func:`~suspension.evaluation.world_floor.check_trace`). Exits non-zero when either lies
 more than ``--tol`` (the peak) or ``--point-tol`` (a sample) deg below.
 
-    python benchmarks/world_floor_bound.py [--field 20] [--tol 0.05]
+    python benchmarks/world_floor_bound.py [--field 20] [--terrain 40] [--tol 0.05]
 """
 
 from __future__ import annotations
@@ -27,10 +27,13 @@ from suspension.task.protocol import load
 from suspension.task.scenario import Scenario
 
 
-def worlds(field: int) -> list[tuple[str, Scenario]]:
-    """The field protocol's first ``field`` worlds, then five each of asymmetric steps, drops, steps, rough."""
+def worlds(field: int, terrain: int = 0) -> list[tuple[str, Scenario]]:
+    """The field protocol's first ``field`` worlds, five each of asymmetric steps, drops, steps, rough, and the
+    terrain protocol's first ``terrain`` worlds (every family in turn)."""
     protocol = load("field")
     out = [(f"field {s}", protocol.world(Scenario(), s)) for s in range(field)]
+    families = load("terrain")
+    out += [(f"terrain {s} ({families.family(s)})", families.world(Scenario(), s)) for s in range(terrain)]
     out += [
         (f"asymmetric-step {h:.2f}", Scenario(terrain="asymmetric-step", step_height=h))
         for h in (0.1, 0.15, 0.2, 0.25, 0.3)
@@ -46,7 +49,8 @@ def worlds(field: int) -> list[tuple[str, Scenario]]:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--field", type=int, default=20)
+    p.add_argument("--field", type=int, default=20, help="field-protocol worlds (seeds 0..N-1)")
+    p.add_argument("--terrain", type=int, default=0, help="terrain-protocol worlds (seeds 0..N-1)")
     p.add_argument("--tol", type=float, default=0.05, help="allowed depth of the peak below the floor, deg")
     p.add_argument("--point-tol", type=float, default=0.1, help="allowed depth of a grounded sample, deg")
     args = p.parse_args()
@@ -57,7 +61,7 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     worst_point, worst_roll, worst_peak, episodes, failures = math.inf, math.inf, math.inf, 0, 0
     t0 = time.perf_counter()
-    for name, scen in worlds(args.field):
+    for name, scen in worlds(args.field, args.terrain):
         floor = world_floor(scen.build_terrain(scen.seed))
         for ctrl in ("passive", "pid", "mpc"):
             ep = run_episode(make(ctrl), scen, scen.seed)

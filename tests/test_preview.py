@@ -210,3 +210,34 @@ def test_ideal_episode_reports_a_zero_profile_error() -> None:
     ep = run_episode(make("passive"), Scenario(time_limit=2.0), 0)
     assert ep.metrics["perc_profile_rms_err_cm"] == 0.0
     assert np.all(ep.trace["profile_err"] == 0.0)
+
+
+def test_the_env_skips_the_preview_and_trains_on_the_same_episodes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The env senses no preview (no policy observation reads it): the same observations and rewards as with it."""
+    from suspension.envs import StepTraversalEnv
+    from suspension.task.perception import TerrainPerception
+
+    def rollout() -> tuple[list[np.ndarray], list[float], float]:
+        env = StepTraversalEnv(protocol="field")
+        obs, _ = env.reset(seed=3)
+        seen, rewards = [obs], []
+        for k in range(60):
+            obs, r, term, trunc, _ = env.step(np.full(4, 0.3 * math.sin(k / 7.0), dtype=np.float32))
+            seen.append(obs)
+            rewards.append(float(r))
+            if term or trunc:
+                break
+        preview = np.asarray(env.loop.perception.preview_map.preview)
+        sensed = float(np.max(np.abs(preview[np.isfinite(preview)]))) if np.isfinite(preview).any() else math.nan
+        env.close()
+        return seen, rewards, sensed
+
+    skipped, r_skipped, p_skipped = rollout()
+    assert math.isnan(p_skipped)  # skipped: the preview stays unknown
+    monkeypatch.setattr(
+        TerrainPerception, "sense_preview", property(lambda self: True, lambda self, v: None), raising=False
+    )
+    sensed, r_sensed, p_sensed = rollout()
+    assert math.isfinite(p_sensed)
+    assert r_skipped == r_sensed
+    assert all(np.array_equal(a, b) for a, b in zip(skipped, sensed, strict=True))

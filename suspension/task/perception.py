@@ -615,6 +615,9 @@ class TerrainPerception:
         self._model_key: int | None = None
         self.preview_map = PreviewMapper()
         """The terrain preview's per-side elevation map (:mod:`suspension.task.preview`), unused when exact."""
+        self.sense_preview = True
+        """Whether scans feed the preview's map; ``False`` skips its rays and updates (the preview stays
+        unknown, NaN) for a consumer that reads no preview: the face estimate and the physics are the same."""
         self.reset(seed=0)
 
     # ------------------------------------------------------------------ state
@@ -710,31 +713,39 @@ class TerrainPerception:
         self._odometry(sim, wheels, contacts)
         if self.time >= self._next_scan - _EPS_T:
             self._scan(sim, pitch, roll)
-            self.preview_map.scan(
-                sim.model,
-                d,
-                spec=self.spec,
-                errors=(self.range_scale, self.range_offset, self.mount_pitch),
-                site=self._site,
-                site_body=self._site_body,
-                chassis=self._chassis,
-                level=level,
-                s=self.odometry,
-                time=self.time,
-                wheels=wheels,
-                contacts=contacts,
-            )
+            if self.sense_preview:
+                self._scan_preview(sim, d, level, wheels, contacts)
             self._next_scan = max(self._next_scan + 1.0 / self.spec.rate_hz, self.time + _EPS_T)
         while self._pending and self._pending[0].release_t <= self.time + _EPS_T:
             self._fuse(self._pending.pop(0))
         if contacts is not None and self.spec.contact_relocalise:
             self._relocalise(self.face_contacts(contacts, wheels))
         self._retire(wheels)
-        self.preview_map.update(self.odometry, self.time, wheels, contacts)
+        if self.sense_preview:
+            self.preview_map.update(self.odometry, self.time, wheels, contacts)
         if not self.faces:
             return NO_OBSTACLE_DISTANCE, 0.0
         face0 = self.faces[0]
         return face0.s - self.odometry, face0.height
+
+    def _scan_preview(
+        self, sim: RoverSim, d: mujoco.MjData, level: Array, wheels: Array, contacts: Contacts | None
+    ) -> None:
+        """Feed one scan to the preview's map (its own rays and noise stream)."""
+        self.preview_map.scan(
+            sim.model,
+            d,
+            spec=self.spec,
+            errors=(self.range_scale, self.range_offset, self.mount_pitch),
+            site=self._site,
+            site_body=self._site_body,
+            chassis=self._chassis,
+            level=level,
+            s=self.odometry,
+            time=self.time,
+            wheels=wheels,
+            contacts=contacts,
+        )
 
     def _odometry(self, sim: RoverSim, wheels: Array, contacts: Contacts | None) -> None:
         angles = sim.data.qpos[self._wheel_qpos].copy()
