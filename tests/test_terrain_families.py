@@ -220,3 +220,16 @@ def test_a_closed_pipe_is_no_traceback():
     )
     assert proc.returncode == 0
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
+
+
+def test_a_square_steps_episodes_carry_the_step_floor_bit_for_bit():
+    from suspension.controllers import make
+    from suspension.evaluation.floor import floor_deg
+    from suspension.evaluation.harness import run_episode
+    from suspension.evaluation.world_floor import world_floor
+
+    ep = run_episode(make("passive"), Scenario(), 0)
+    assert ep.metrics["floor_deg"] == floor_deg(Scenario())  # 14.61..., the tables' column
+    assert ep.metrics["roll_floor_deg"] == 0.0
+    assert abs(world_floor(Scenario().build_terrain()).pitch_deg - ep.metrics["floor_deg"]) < 1e-3
+    assert ep.metrics["gap_to_floor_deg"] == ep.metrics["peak_pitch_deg"] - ep.metrics["floor_deg"]

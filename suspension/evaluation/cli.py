@@ -571,9 +571,9 @@ def compute_floor(scenario: Scenario) -> float | None:
     """The quasi-static floor on peak pitch (the five-bar on a step up; ``None`` elsewhere)."""
     if scenario.terrain != "step" or scenario.rover != "fivebar" or scenario.step_height <= 0.0:
         return None  # the floor solves the five-bar's climb of one face
-    from suspension.evaluation.floor import floor_deg
+    from suspension.evaluation.harness import step_floor
 
-    return float(floor_deg(scenario))
+    return float(step_floor(scenario.step_height))  # floor_deg's, shared with the episodes' (cached)
 
 
 def _evaluate_all(

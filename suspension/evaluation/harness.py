@@ -19,6 +19,7 @@ episodes that crossed only; a controller that crossed none has no figures
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections import Counter
@@ -32,6 +33,7 @@ from suspension.controllers import Controller, make
 from suspension.controllers.base import label
 from suspension.evaluation.metrics import TRACE_COLUMNS, aggregate, episode_metrics
 from suspension.evaluation.world_floor import world_floor
+from suspension.sim.terrain import StepTerrain
 from suspension.task import rules
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.preview import map_preview
@@ -80,6 +82,27 @@ def count_outcomes(episodes: Iterable[dict[str, Any]]) -> dict[str, int]:
     """Episodes per outcome, in the order of :data:`~suspension.task.rules.OUTCOMES`."""
     counts = Counter(str(e["outcome"]) for e in episodes)
     return {k: counts.get(k, 0) for k in rules.OUTCOMES}
+
+
+def episode_floors(terrain: Any) -> tuple[float, float]:
+    """A world's (pitch floor, roll floor), deg, for its episodes' metrics.
+
+    A square, sharp step across the path is the step floor of :func:`suspension.evaluation.floor.floor_deg`
+    (the tables' column, bit for bit; the general solver agrees to 1e-4 deg) with no roll (both sides alike);
+    every other terrain is :func:`~suspension.evaluation.world_floor.world_floor`'s.
+    """
+    if isinstance(terrain, StepTerrain) and terrain.yaw_deg == 0.0 and terrain.edge_radius == 0.0:
+        return step_floor(terrain.height), 0.0
+    floor = world_floor(terrain)
+    return floor.pitch_deg, floor.roll_deg
+
+
+@functools.lru_cache(maxsize=16)
+def step_floor(height: float) -> float:
+    """:func:`suspension.evaluation.floor.floor_deg` of a square step ``height`` m high, cached in-process."""
+    from suspension.evaluation.floor import floor_deg
+
+    return floor_deg(height)
 
 
 def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: ClosedLoop | None = None) -> Episode:
@@ -187,15 +210,15 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         else:
             outcome = rules.timeout_outcome(trace["x"], hz)
             detail = rules.held_wheels(sim)
-    floor = world_floor(terrain) if scenario.rover == "fivebar" else None  # the floor models the five-bar
+    floors = episode_floors(terrain) if scenario.rover == "fivebar" else (math.nan, math.nan)  # five-bar only
     metrics = episode_metrics(
         trace,
         face_x=face.x if face else None,
         cross_index=cross_index,
         outcome=outcome,
         failure=f"{outcome} ({detail})" if detail else outcome,
-        floor_deg=floor.pitch_deg if floor is not None else math.nan,
-        roll_floor_deg=floor.roll_deg if floor is not None else math.nan,
+        floor_deg=floors[0],
+        roll_floor_deg=floors[1],
     )
     if scenario.faults:
         metrics.update(fault_metrics(controller, loop))
