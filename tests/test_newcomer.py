@@ -115,7 +115,7 @@ def test_help_has_no_doubled_defaults_literal_percents_or_markup():
 def test_floor_examples_one_per_line():
     text = _helps()["floor"]
     examples = text.split("examples:\n", 1)[1].splitlines()
-    assert len(examples) == 3 and all(line.startswith("  suspension-eval floor ") for line in examples)
+    assert len(examples) == 4 and all(line.startswith("  suspension-eval floor ") for line in examples)
 
 
 def test_baseline_update_documents_and_checks_its_controller_flag(capsys):
