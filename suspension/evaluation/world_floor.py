@@ -125,7 +125,7 @@ from numpy.typing import NDArray
 from suspension.sim.kinematics import LINK_LIMIT, FiveBar, shipped_fivebar, shipped_track_half
 from suspension.sim.posture import WHEEL_NAMES
 from suspension.sim.scene import WHEEL_RADIUS, front_axle_x
-from suspension.sim.terrain import Terrain
+from suspension.sim.terrain import SIDES, Terrain
 from suspension.types import Array
 
 PROFILE_DX = 0.001
@@ -148,7 +148,6 @@ CLOUD_EXTRA = 0.3
 """How far beyond each wheel's stretch pinned points are solved for the per-position clouds only, m: the
 bins at the course's ends then see every pose that reaches them, not only those of points inside."""
 """How far past the finish line the wheels' stretches run, m."""
-SIDES = ("left", "right")
 RHO_TABLE = 1024
 """Entries of the table of the reference wheel's place against its distance (0.3 mm apart over its range)."""
 
