@@ -233,3 +233,24 @@ def test_a_square_steps_episodes_carry_the_step_floor_bit_for_bit():
     assert ep.metrics["roll_floor_deg"] == 0.0
     assert abs(world_floor(Scenario().build_terrain()).pitch_deg - ep.metrics["floor_deg"]) < 1e-3
     assert ep.metrics["gap_to_floor_deg"] == ep.metrics["peak_pitch_deg"] - ep.metrics["floor_deg"]
+
+
+def test_readme_terrain_claims_step_built_controllers_win_on_a_step_and_lose_on_an_asymmetric_one():
+    """README: the PID and the MPC pitch less than the springs on a step up and more on an asymmetric step.
+
+    Worlds 1 (step) and 3 (asymmetric step) of the terrain protocol; when a controller learns to level an
+    asymmetric step, the second half of this test is the one to turn around (and README's reading with it).
+    """
+    from suspension.controllers import make
+    from suspension.evaluation.harness import run_episode
+
+    for seed, family in ((1, "step"), (3, "asymmetric-step")):
+        world = TERRAIN.world(Scenario(), seed)
+        assert world.terrain == family
+        peak = {c: run_episode(make(c), world, seed).metrics for c in ("passive", "pid", "mpc")}
+        assert all(m["success"] for m in peak.values())
+        for c in ("pid", "mpc"):
+            if family == "step":
+                assert peak[c]["peak_pitch_deg"] < peak["passive"]["peak_pitch_deg"] - 1.0, c
+            else:
+                assert peak[c]["peak_pitch_deg"] > peak["passive"]["peak_pitch_deg"] + 2.0, c

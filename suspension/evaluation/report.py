@@ -307,7 +307,7 @@ def to_json_document(
             out["world"] = {k: getattr(w, k) for k in (*drawn, "perception")}
             if protocol.terrains is not None:
                 out["world"]["step_height"] = w.step_height
-                out["world"]["terrain_params"] = {k: v for k, v in w.terrain_params}
+                out["world"]["terrain_params"] = dict(w.terrain_params)
         return out
 
     doc = {

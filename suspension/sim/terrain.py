@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from suspension.settings import check_choice, check_range
+from suspension.settings import SettingsError, check_choice, check_range
 from suspension.types import Array
 
 STEP_HEIGHT_RANGE = (0.0, 0.45)
@@ -105,6 +105,22 @@ def _as_x(x: ArrayLike) -> Array:
 def _box_height(x: Array, x0: float, x1: float, top: float) -> Array:
     """Height of a box's top over [x0, x1] (0 elsewhere), the ground plane's 0 outside it."""
     return np.where((x >= x0) & (x <= x1), max(top, 0.0), 0.0)
+
+
+def _grid_height(z: Array, xs: tuple[float, float], ys: tuple[float, float], x: Array, y: float) -> Array:
+    """Bilinear height in a heightfield's samples ``z``, 0 off the patch along x (m).
+
+    Rows of ``z`` run along y over ``ys``, columns along x over ``xs``; ``y`` is held inside the patch.
+    """
+    ny, nx = z.shape
+    fx = np.clip((x - xs[0]) / (xs[1] - xs[0]) * (nx - 1), 0.0, nx - 1.0)
+    fy = min(max((y - ys[0]) / (ys[1] - ys[0]) * (ny - 1), 0.0), ny - 1.0)
+    i0 = np.minimum(np.floor(fx).astype(int), nx - 2)
+    j0 = min(int(fy), ny - 2)
+    ax, ay = fx - i0, fy - j0
+    row = (1.0 - ay) * z[j0] + ay * z[j0 + 1]
+    out = (1.0 - ax) * row[i0] + ax * row[i0 + 1]
+    return np.where((x >= xs[0]) & (x <= xs[1]), out, 0.0)
 
 
 class _FlatStart:
@@ -475,18 +491,8 @@ class RoughTerrain(_FlatStart):
 
     def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
         """The heightfield's elevation, bilinear between its samples (MuJoCo's triangles differ by < 1 mm here), m."""
-        x = _as_x(x)
-        z = _rough_elevation(self)
-        ny, nx = z.shape
-        x0 = front_axle_x + self.approach
-        fx = np.clip((x - x0) / self.length * (nx - 1), 0.0, nx - 1.0)
-        fy = min(max((y + 1.5) / 3.0 * (ny - 1), 0.0), ny - 1.0)
-        i0 = np.minimum(np.floor(fx).astype(int), nx - 2)
-        j0 = min(int(fy), ny - 2)
-        ax, ay = fx - i0, fy - j0
-        row = (1.0 - ay) * z[j0] + ay * z[j0 + 1]
-        out = (1.0 - ax) * row[i0] + ax * row[i0 + 1]
-        return np.where((x >= x0) & (x <= x0 + self.length), out, 0.0)
+        u = _as_x(x) - (front_axle_x + self.approach)
+        return _grid_height(_rough_elevation(self), (0.0, self.length), (-1.5, 1.5), u, y)
 
     def add_to(self, spec: mujoco.MjSpec, front_axle_x: float) -> None:
         """A heightfield asset and its geom."""
@@ -616,9 +622,8 @@ class DitchTerrain(_OneFace):
         if abs(y) > 1.5:
             return np.zeros_like(x)
         edge = front_axle_x + self.approach
-        return _box_height(x, -5.0, edge, self.depth) + _box_height(
-            x, edge + self.width, edge + self.width + 12.0, self.depth
-        ) * (x > edge + self.width)
+        far = edge + self.width
+        return np.maximum(_box_height(x, -5.0, edge, self.depth), _box_height(x, far, far + 12.0, self.depth))
 
 
 HFIELD_HALF_WIDTH = 1.0
@@ -680,18 +685,11 @@ class _Heightfield(_FlatStart):
     def ground_height(self, x: ArrayLike, y: float, front_axle_x: float) -> Array:
         """The sampled surface, bilinear between samples, 0 off the patch (m)."""
         x = _as_x(x)
-        u, ys, z = self.grid()
         if abs(y) > HFIELD_HALF_WIDTH:
             return np.zeros_like(x)
-        uu = x - (front_axle_x + self.approach)
-        fx = np.clip((uu - u[0]) / (u[-1] - u[0]) * (len(u) - 1), 0.0, len(u) - 1.0)
-        fy = (y - ys[0]) / (ys[-1] - ys[0]) * (len(ys) - 1)
-        i0 = np.minimum(np.floor(fx).astype(int), len(u) - 2)
-        j0 = min(int(fy), len(ys) - 2)
-        ax, ay = fx - i0, fy - j0
-        row = (1.0 - ay) * z[j0] + ay * z[j0 + 1]
-        out = (1.0 - ax) * row[i0] + ax * row[i0 + 1]
-        return np.where((uu >= u[0]) & (uu <= u[-1]), out, 0.0)
+        u, _, z = self.grid()
+        span = (-HFIELD_HALF_WIDTH, HFIELD_HALF_WIDTH)
+        return _grid_height(z, (float(u[0]), float(u[-1])), span, x - (front_axle_x + self.approach), y)
 
 
 @functools.lru_cache(maxsize=32)
@@ -895,8 +893,6 @@ class RocksTerrain(_Heightfield):
     def __post_init__(self) -> None:
         check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
         if not self.rocks:
-            from suspension.settings import SettingsError
-
             raise SettingsError("rocks terrain needs at least one rock")
         for r in self.rocks:
             check_range("rock height", r.height, *ROCK_HEIGHT_RANGE, unit="m")
