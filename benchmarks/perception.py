@@ -63,6 +63,7 @@ from suspension.task import rules
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.perception import PRESETS, TerrainPerception
 from suspension.task.preview import map_preview
+from suspension.task.protocol import load as load_protocol
 from suspension.task.scenario import Scenario
 
 TARGET_PRESET = "lidar"
@@ -81,8 +82,24 @@ PROFILE_TERRAINS: dict[str, dict[str, Any]] = {
     "asymmetric step 20 cm": {"terrain": "asymmetric-step", "step_height": 0.2},
     "steps up to 25 cm": {"terrain": "steps", "step_height": 0.25},
     "rough 3 cm RMS": {"terrain": "rough", "roughness": 0.03},
+    "ditch 40 cm wide, 20 cm deep": {"terrain": "ditch", "step_height": 0.2, "terrain_params": (("width", 0.4),)},
+    "slope 15 deg, cross-slope 5 deg": {
+        "terrain": "slope",
+        "terrain_params": (("angle_deg", 15.0), ("cross_deg", 5.0), ("length", 2.0)),
+    },
+    "rocks (terrain world 8)": {"terrain_world": 8},
+    "ISO road class C (terrain world 34)": {"terrain_world": 34},
 }
-"""The existing terrains the preview is measured on (Scenario fields)."""
+"""The terrains the preview is measured on: Scenario fields, or ``terrain_world``: that terrain-protocol world's
+terrain (its family and drawn parameters; the field's other draws, IMU mount error included, are not taken)."""
+
+
+def _profile_scenario(terrain: dict[str, Any]) -> Scenario:
+    """The scenario of a :data:`PROFILE_TERRAINS` entry (the bmi088 IMU and the Kalman filter as for all)."""
+    if "terrain_world" not in terrain:
+        return Scenario(**terrain)
+    w = load_protocol("terrain").world(Scenario(), terrain["terrain_world"])
+    return Scenario(terrain=w.terrain, step_height=w.step_height, terrain_params=w.terrain_params, seed=w.seed)
 
 
 @dataclass
@@ -217,7 +234,7 @@ def profile_traverse(terrain: dict[str, Any], seeds: int) -> dict[str, Any]:
     Returns, per preset, the per-seed ``perc_profile_rms_err_cm`` (the episode metric's own function on a
     trace of this traversal) and the preview's cost per scan and per update, us.
     """
-    sc = Scenario(**terrain)  # bmi088 IMU and the Kalman filter, ideal perception in the loop itself
+    sc = _profile_scenario(terrain)  # bmi088 IMU and the Kalman filter, ideal perception in the loop itself
     loop = build_loop(sc, "passive", sc.seed)
     loop.reset(seed=sc.seed, speed=sc.speed)
     sim = loop.sim
@@ -310,10 +327,16 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", type=int, default=5, help="noise seeds per preset and attitude source (default 5)")
     p.add_argument("--out", default=None, help="write the table as JSON here")
+    p.add_argument("--preview-only", action="store_true", help="only the terrain preview's table")
     args = p.parse_args(argv)
     if not 1 <= args.seeds <= 50:
         print(f"--seeds={args.seeds} is out of range: allowed 1 to 50", file=sys.stderr)
         return 2
+    if args.preview_only:
+        _, missed = profile_table(args.seeds)
+        if missed:
+            print("TARGETS MISSED (lidar): " + "; ".join(missed))
+        return 1 if missed else 0
     t0 = time.time()
     runs, truth, moments, steps = traverse(args.seeds)
     print(

@@ -7,6 +7,12 @@ samples with all six wheels down and, where such a sample lies where the floor b
 over the floor (:func:`~suspension.evaluation.world_floor.check_trace`). Exits non-zero when either lies
 more than ``--tol`` (the peak) or ``--point-tol`` (a sample) deg below.
 
+On rocks and rough ground the profile under a wheel changes within centimetres across the path, so there a
+sample counts only while every wheel stays within ``--lateral-tol`` of its track (the floor's profiles run
+along the tracks); the samples left out are counted in the ``off track`` column (a rover that steered round
+a rock is not held to the rock's floor). Elsewhere the terrain is the same along each side's width and a
+yawed chassis is handled by the check's own slack along the path.
+
     python benchmarks/world_floor_bound.py [--field 20] [--terrain 40] [--tol 0.05]
 """
 
@@ -53,20 +59,25 @@ def main() -> int:
     p.add_argument("--terrain", type=int, default=0, help="terrain-protocol worlds (seeds 0..N-1)")
     p.add_argument("--tol", type=float, default=0.05, help="allowed depth of the peak below the floor, deg")
     p.add_argument("--point-tol", type=float, default=0.1, help="allowed depth of a grounded sample, deg")
+    p.add_argument(
+        "--lateral-tol", type=float, default=0.05, help="on rocks and rough ground: a wheel's largest offset, m"
+    )
     args = p.parse_args()
     print(
-        "| world | controller | outcome | floor deg | roll floor deg | peak deg | grounded samples "
+        "| world | controller | outcome | floor deg | roll floor deg | peak deg | grounded samples | off track "
         "| worst pointwise deg | worst roll deg | peak checked | peak - floor deg |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    worst_point, worst_roll, worst_peak, episodes, failures = math.inf, math.inf, math.inf, 0, 0
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    worst_point, worst_roll, worst_peak, episodes, failures, off = math.inf, math.inf, math.inf, 0, 0, 0
     t0 = time.perf_counter()
     for name, scen in worlds(args.field, args.terrain):
         floor = world_floor(scen.build_terrain(scen.seed))
+        lateral = args.lateral_tol if scen.terrain in ("rocks", "rough") else math.inf
         for ctrl in ("passive", "pid", "mpc"):
             ep = run_episode(make(ctrl), scen, scen.seed)
-            c = check_trace(floor, ep.trace, args.tol)
+            c = check_trace(floor, ep.trace, args.tol, lateral)
             episodes += 1
+            off += c.off_track_samples > 0
             worst_point = min(worst_point, c.worst_below_deg)
             if c.grounded_at_binding:
                 worst_peak = min(worst_peak, c.peak_below_deg)
@@ -76,14 +87,16 @@ def main() -> int:
             failures += bad
             print(
                 f"| {name} | {ctrl} | {ep.metrics['outcome']} | {floor.pitch_deg:.3f} | {floor.roll_deg:.2f} | "
-                f"{ep.metrics['peak_pitch_deg']:.3f} | {c.grounded_samples} | {c.worst_below_deg:+.3f} | "
+                f"{ep.metrics['peak_pitch_deg']:.3f} | {c.grounded_samples} | {c.off_track_samples} | "
+                f"{c.worst_below_deg:+.3f} | "
                 f"{c.worst_roll_below_deg:+.3f} | "
                 f"{'yes' if c.grounded_at_binding else 'no'} | {c.peak_below_deg:+.3f} |{' BELOW' if bad else ''}",
                 flush=True,
             )
     print(
         f"{episodes} episodes in {time.perf_counter() - t0:.0f} s: worst pointwise {worst_point:+.3f} deg (roll "
-        f"{worst_roll:+.3f}), worst checked peak {worst_peak:+.3f} deg, {failures} below by more than the tolerances"
+        f"{worst_roll:+.3f}), worst checked peak {worst_peak:+.3f} deg, {failures} below by more than the tolerances; "
+        f"{off} episodes with samples off their tracks (left out)"
     )
     return 1 if failures else 0
 

@@ -241,3 +241,28 @@ def test_the_env_skips_the_preview_and_trains_on_the_same_episodes(monkeypatch: 
     assert math.isfinite(p_sensed)
     assert r_skipped == r_sensed
     assert all(np.array_equal(a, b) for a, b in zip(skipped, sensed, strict=True))
+
+
+def test_a_hole_behind_a_seen_drop_edge_reads_the_lowest_wall_return() -> None:
+    """A ditch's unseen floor: after a located drop edge, the gap reads its far wall's lowest return, not level.
+
+    Without the edge (a step's riser returns scattered onto its own top by range noise) the gap keeps the
+    step-or-ramp fill: the rule must not invent holes on steps.
+    """
+    from suspension.task.preview import _fill
+
+    n = 12
+    h = np.full((1, n), 0.2)  # a platform at 0.2 m ...
+    known = np.ones((1, n), dtype=bool)
+    known[0, 3:9] = False  # ... with cells 3-8 unseen: the ditch
+    riser = np.zeros((1, n))
+    riser[0, 7:9] = 1.0  # the far wall's returns in cells 7-8
+    low = np.full((1, n), np.inf)
+    low[0, 7:9] = (0.05, 0.12)  # the lowest at 5 cm: the floor is at or below it
+    edge = np.zeros((1, n), dtype=bool)
+    edge[0, 2] = True  # the near edge, located at the last platform cell
+    filled = _fill(h, known, riser, low, edge)
+    assert np.allclose(filled[0, 3:9], 0.05) and np.allclose(filled[0, known[0]], 0.2)
+    # No located edge: level fill across the gap (the face stands where its evidence is, both sides 0.2 m).
+    assert np.allclose(_fill(h, known, riser, low, np.zeros_like(edge)), 0.2)
+    assert np.array_equal(_fill(h, known, riser, low, np.zeros_like(edge)), _fill(h, known, riser))

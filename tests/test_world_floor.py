@@ -121,6 +121,18 @@ def test_floor_is_cached_by_terrain_value() -> None:
     assert world_floor(StepTerrain(height=0.32, yaw_deg=5.0)) is not a
 
 
+@pytest.mark.parametrize("seed", [4, 6, 8])  # a ditch, a slope with a cross-slope, rocks (terrain protocol)
+def test_the_windowed_refinement_finds_what_the_whole_fine_grid_does(seed: int) -> None:
+    """The fine pass searches only around the coarse crossings: every point's least pitch as the whole grid's."""
+    from suspension.task.protocol import load
+
+    world = load("terrain").world(Scenario(), seed)
+    terrain = world.build_terrain(world.seed)
+    a, b = solve(terrain), solve(terrain, window=False)
+    assert a.pitch_deg > 1.0 and a.pitch_deg == b.pitch_deg and a.roll_deg == b.roll_deg
+    assert [p.pitch_deg for p in a.points] == [p.pitch_deg for p in b.points]
+
+
 # ------------------------------------------------------------------ a lower bound
 
 _WORLDS = [
@@ -162,6 +174,27 @@ def test_no_grounded_pose_of_the_classical_controllers_lies_below_its_world_floo
             samples, peaks = samples + n, peaks + peak
     # Not vacuous: about 2000 grounded samples, and the peaks of all six episodes on the two steps (measured).
     assert samples > 1500 and peaks >= 6
+
+
+def test_a_rover_that_leaves_the_tracks_is_not_held_to_their_floor() -> None:
+    """Terrain world 26 (rocks): the MPC steers round the rocks, 0.84 m off the path (measured).
+
+    Its grounded samples beside the rocks lie up to 5.5 deg below the least pitch of the rocks' own profile:
+    held to it they would break the bound. With the lateral limit they are left out and counted, and the
+    samples still on the tracks keep the bound.
+    """
+    from suspension.evaluation.world_floor import track_offset
+    from suspension.task.protocol import load
+
+    world = load("terrain").world(Scenario(), 26)
+    floor = world_floor(world.build_terrain(world.seed))
+    trace = run_episode(make("mpc"), world, world.seed).trace
+    assert float(np.max(track_offset(trace))) > 0.5
+    held = check_trace(floor, trace, BELOW_FLOOR_DEG)
+    assert held.worst_below_deg < -1.0  # the claim this test guards: off the tracks the floor is no bound
+    c = check_trace(floor, trace, BELOW_FLOOR_DEG, lateral_tol=0.05)
+    assert c.off_track_samples > 100 and c.grounded_samples > 100
+    assert c.worst_below_deg >= -POINTWISE_DEG and c.worst_roll_below_deg >= -POINTWISE_DEG, c
 
 
 def test_the_rocker_bogie_gets_no_floor() -> None:

@@ -132,7 +132,7 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
     qpos = np.zeros((n_max, sim.model.nq))
     col = {name: i for i, name in enumerate(TRACE_COLUMNS)}
     # Every column's index as a local, looked up once (a dict look-up per column per step adds up).
-    c_t, c_x, c_z, c_speed = col["t"], col["x"], col["z"], col["speed"]
+    c_t, c_x, c_y, c_z, c_speed = col["t"], col["x"], col["y"], col["z"], col["speed"]
     c_pitch, c_roll, c_yaw, c_rate = col["pitch_true"], col["roll_true"], col["yaw_true"], col["pitch_rate_true"]
     c_pitch_est, c_roll_est, c_vacc = col["pitch_est"], col["roll_est"], col["vertical_accel"]
     c_links, c_cmds = slice(col["link_rl"], col["link_fr"] + 1), slice(col["cmd_rl"], col["cmd_fr"] + 1)
@@ -166,7 +166,7 @@ def run_episode(controller: Controller, scenario: Scenario, seed: int, loop: Clo
         vz = float(vel[2])
         row = rows[n]
         row[c_t] = sim.time
-        row[c_x], row[c_z] = pos[0], pos[2]
+        row[c_x], row[c_y], row[c_z] = pos[0], pos[1], pos[2]
         row[c_speed] = vel[0]
         row[c_pitch], row[c_roll], row[c_yaw] = truth.pitch, truth.roll, yaw
         row[c_pitch_est], row[c_roll_est] = obs.pitch, obs.roll

@@ -23,6 +23,7 @@ from suspension.types import Array
 TRACE_COLUMNS = (
     "t",
     "x",
+    "y",
     "z",
     "speed",
     "pitch_true",
@@ -75,6 +76,7 @@ _ANGLES = ("pitch_true", "roll_true", "yaw_true", "pitch_est", "roll_est")
 TRACE_UNITS: dict[str, tuple[str, float]] = {
     "t": ("s", 1.0),
     "x": ("m", 1.0),
+    "y": ("m", 1.0),
     "z": ("m", 1.0),
     "speed": ("mps", 1.0),
     **{k: ("deg", math.degrees(1.0)) for k in _ANGLES},

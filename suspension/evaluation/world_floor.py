@@ -85,7 +85,13 @@ least peak pitch of traversals with every wheel down, like the step's.
 
 Accuracy. Every pinned point is solved on a coarse link grid (:data:`COARSE_GRID`)
 and those within :data:`REFINE_MARGIN_DEG` of the largest again on the step
-floor's grid (:data:`WORLD_GRID`, 0.41 deg spacing); pinned points are
+floor's grid (:data:`WORLD_GRID`, 0.41 deg spacing), there only around the coarse
+grid's grounded poses within :data:`WINDOW_MARGIN_DEG` of the point's least pitch
+(:data:`WINDOW_CELLS` coarse cells about each: the fine grid's least lies on the same
+curve of grounded poses, next to the coarse grid's; on the 40 terrain-protocol
+worlds, the paper's and four field worlds, and one world of each other kind, every
+point's least pitch came out the same to the last bit as over the whole fine grid,
+and a test keeps that on three of them); pinned points are
 :data:`PATH_DS` apart along the curve (a 32 cm face gets 9, its corner arc 12).
 On the square step the result agrees with :func:`~suspension.evaluation.floor.floor_deg`
 to 1e-4 deg (14.6139 at 32 cm, 10.9197 at 25 cm). Raising the coarse grid to 181
@@ -106,8 +112,9 @@ rolled more than 2.2 deg.
 Cost. Pinned points whose curve around them is the same up to a translation
 (flat ground, a constant slope) give the same answer, so they are solved once
 (keyed by the curve's samples relative to the point, across sides too); a world
-costs 0.5-1.6 CPU s (``benchmarks/world_floor.py``), and :func:`world_floor` is
-cached per terrain value in-process.
+costs 0.2-2 CPU s, the most on an ISO road, where every point differs and all lie
+within the refinement's margin of a floor near 0 (``benchmarks/world_floor.py``),
+and :func:`world_floor` is cached per terrain value in-process.
 """
 
 from __future__ import annotations
@@ -139,15 +146,21 @@ COARSE_GRID = 61
 0.4 deg of the fine grid's on the step, drop and rough ground measured)."""
 REFINE_MARGIN_DEG = 1.0
 """Pinned points whose coarse least pitch is within this of the largest are solved again on the fine grid, deg."""
+WINDOW_MARGIN_DEG = 0.25
+"""The fine pass searches the link angles around every coarse grounded pose whose |pitch| is within this of the
+point's coarse least, deg (each of the coarse grid's crossings, not only its least: two branches may compete)."""
+WINDOW_CELLS = 1
+"""Half-width of that window around each such coarse pose, in coarse grid cells (the fine grid's least lies within
+one cell of the coarse grid's edge that holds it: one more is margin)."""
 PITCH_LIMIT = math.radians(60.0)
 """Largest |pitch| a pose may have, rad (the flip limit: beyond it the episode has ended)."""
 X_BIN = 0.01
 """Chassis-position bin of the roll floor and the per-position profile, m."""
 MARGIN = 0.05
+"""How far past the finish line the wheels' stretches run, m."""
 CLOUD_EXTRA = 0.3
 """How far beyond each wheel's stretch pinned points are solved for the per-position clouds only, m: the
 bins at the course's ends then see every pose that reaches them, not only those of points inside."""
-"""How far past the finish line the wheels' stretches run, m."""
 RHO_TABLE = 1024
 """Entries of the table of the reference wheel's place against its distance (0.3 mm apart over its range)."""
 
@@ -282,6 +295,8 @@ class _Side:
         ok = fivebar.reachable(tf, tr, limit) & np.all(np.isfinite(wheels), axis=(-1, -2))
         flat = np.full(ok.shape, -1)
         flat[ok] = np.arange(int(ok.sum()))
+        self.grid = grid
+        self.ij = np.argwhere(ok)  # (n, 2): each pose's (front, rear) grid index, in the poses' order
         self.wheels = wheels[ok]  # (n, 3, 2)
         pa, pb = [], []
         for axis in (0, 1):
@@ -292,6 +307,12 @@ class _Side:
             pa.append(flat[tuple(sa)][both])
             pb.append(flat[tuple(sb)][both])
         self.pair_a, self.pair_b = np.concatenate(pa), np.concatenate(pb)
+        # Each pose's neighbour one grid step up along either axis (-1: none), for windowed searches.
+        self.next = np.full((2, len(self.ij)), -1)
+        for axis in (0, 1):
+            self.next[axis][pa[axis]] = pb[axis]
+        self.scratch = np.full(len(self.ij), -1)  # a pose -> window-index map, all -1 between searches
+        self._blocks: dict[int, tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
         self.rel: dict[int, tuple[int, Array, Array, Array, Array]] = {}
         self.cos_alpha: dict[int, Array] = {}
         self.rho_table: dict[int, tuple[Array, Array, Array]] = {}
@@ -313,6 +334,20 @@ class _Side:
             k0 = np.minimum(k.astype(np.intp), RHO_TABLE - 2)
             self.rho_table[w] = (grid_rho, k0, k - k0)
 
+    def blocks(self, r: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The poses grouped by the cell of the grid ``r`` times coarser that holds them: (order, starts).
+
+        The poses of cell ``c`` (``c = (i // r) g + j // r``, ``g = (grid - 1) // r + 1`` cells a side) are
+        ``order[starts[c]:starts[c + 1]]``.
+        """
+        if r not in self._blocks:
+            g = (self.grid - 1) // r + 1
+            cell = (self.ij[:, 0] // r) * g + self.ij[:, 1] // r
+            order = np.argsort(cell, kind="stable")
+            starts = np.searchsorted(cell[order], np.arange(g * g + 1))
+            self._blocks[r] = (order, starts)
+        return self._blocks[r]
+
 
 @dataclass
 class _Crossings:
@@ -321,18 +356,39 @@ class _Crossings:
     theta: Array
     dx: Array
     dz: Array
+    pose: NDArray[np.intp]
+    """The grid pose at one end of each crossing's edge (an index into the side's poses)."""
 
 
-_EMPTY = _Crossings(np.empty(0), np.empty(0), np.empty(0))
+_EMPTY = _Crossings(np.empty(0), np.empty(0), np.empty(0), np.empty(0, dtype=np.intp))
 
 
-def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int) -> _Crossings:
-    """Every grounded pose found on the grid with wheel ``w`` at the curve's vertex ``i0`` (the module docstring)."""
+def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int, sel: NDArray[np.intp] | None = None) -> _Crossings:
+    """Every grounded pose found on the grid with wheel ``w`` at the curve's vertex ``i0`` (the module docstring).
+
+    ``sel`` restricts the search to those poses (and the grid edges between two of them).
+    """
     cx, cz = curve.cx, curve.cz
     xp, zp = float(cx[i0]), float(cz[i0])
     ref, v_chk, rho, _, pw = side.rel[w]
     grid_rho, k0, kf = side.rho_table[w]
     ca, sa = side.cos_alpha[w], side.sin_alpha[w]
+    ia, ib = side.pair_a, side.pair_b
+    if sel is not None:
+        # The window's edges: each selected pose to its neighbour up either axis when that one is selected too.
+        local = side.scratch
+        local[sel] = np.arange(len(sel))
+        ea, eb = [], []
+        for nxt in side.next:
+            up = nxt[sel]
+            lb = np.where(up >= 0, local[up], -1)
+            keep = np.flatnonzero(lb >= 0)
+            ea.append(keep)
+            eb.append(lb[keep])
+        local[sel] = -1
+        ia, ib = np.concatenate(ea), np.concatenate(eb)
+        rho, k0, kf, ca, sa = rho[sel], k0[sel], kf[sel], ca[sel], sa[sel]
+        v_chk, pw = v_chk[:, sel], pw[:, sel]
     cos_limit = math.cos(PITCH_LIMIT)
     rmin, rmax = float(rho.min()), float(rho.max())
     # The curve away from P towards the reference wheel, as far as the reference wheel can reach.
@@ -351,8 +407,7 @@ def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int) -> _Crossings:
     sgn = np.sign(np.diff(d))
     cuts = np.flatnonzero(sgn[1:] != sgn[:-1]) + 1
     bounds = [0, *cuts.tolist(), len(d) - 1]
-    ia, ib = side.pair_a, side.pair_b
-    out: list[tuple[Array, Array, Array]] = []
+    out: list[tuple[Array, Array, Array, NDArray[np.intp]]] = []
     for a, b in itertools.pairwise(bounds):
         dr = d[a : b + 1]
         lo, hi = float(min(dr[0], dr[-1])), float(max(dr[0], dr[-1]))
@@ -387,10 +442,37 @@ def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int) -> _Crossings:
         pwx = pw[0][ha] + f * (pw[0][hb] - pw[0][ha])
         pwz = pw[1][ha] + f * (pw[1][hb] - pw[1][ha])
         sh, ch = np.sin(th), np.cos(th)
-        out.append((th, -(pwx * ch - pwz * sh), -(pwx * sh + pwz * ch)))
+        out.append((th, -(pwx * ch - pwz * sh), -(pwx * sh + pwz * ch), ha if sel is None else sel[ha]))
     if not out:
         return _EMPTY
-    return _Crossings(*(np.concatenate([o[k] for o in out]) for k in range(3)))
+    return _Crossings(*(np.concatenate([o[k] for o in out]) for k in range(4)))
+
+
+def _window(coarse: _Side, fine: _Side, cr: _Crossings) -> NDArray[np.intp] | None:
+    """The fine grid's poses around the coarse crossings near the least |pitch| (:data:`WINDOW_MARGIN_DEG`).
+
+    Every coarse pose that ends such a crossing's edge marks its cell, the cells within
+    :data:`WINDOW_CELLS` + 1 of a marked one (the edge's other end is a cell away) form the window,
+    and its poses are the fine grid's poses in those cells. ``None`` (search the whole fine grid) when
+    the coarse pass found nothing or the coarse grid's points are not the fine grid's.
+    """
+    r, rem = divmod(fine.grid - 1, coarse.grid - 1)
+    if not cr.theta.size or rem:
+        return None
+    a = np.abs(cr.theta)
+    near = coarse.ij[np.unique(cr.pose[a <= a.min() + math.radians(WINDOW_MARGIN_DEG)])]
+    g, h = coarse.grid, WINDOW_CELLS + 1
+    box = np.zeros((g + 1, g + 1), dtype=np.int32)  # a 2-D difference array of the boxes around each pose
+    lo, hi = np.clip(near - h, 0, g), np.clip(near + h + 1, 0, g)
+    np.add.at(box, (lo[:, 0], lo[:, 1]), 1)
+    np.add.at(box, (lo[:, 0], hi[:, 1]), -1)
+    np.add.at(box, (hi[:, 0], lo[:, 1]), -1)
+    np.add.at(box, (hi[:, 0], hi[:, 1]), 1)
+    cells = np.flatnonzero(box.cumsum(0).cumsum(1)[:g, :g].ravel() > 0)
+    order, starts = fine.blocks(r)
+    first, counts = starts[cells], starts[cells + 1] - starts[cells]
+    offset = np.repeat(first - (np.cumsum(counts) - counts), counts)
+    return np.asarray(order[offset + np.arange(int(counts.sum()))])
 
 
 def _pinned_indices(cx: Array, cz: Array, lo: float, hi: float, ds: float) -> NDArray[np.intp]:
@@ -431,6 +513,7 @@ def solve(
     limit: float = LINK_LIMIT,
     radius: float = WHEEL_RADIUS,
     track_half: float | None = None,
+    window: bool = True,
 ) -> WorldFloor:
     """The floors of one terrain (uncached; :func:`world_floor` caches the shipped rover's).
 
@@ -447,6 +530,8 @@ def solve(
         limit: Link-angle limit, rad.
         radius: Wheel radius, m.
         track_half: Lateral offset of the wheel centres, m (default: the shipped rover's).
+        window: Refine each point on the fine grid around its coarse crossings only (:func:`_window`);
+            False searches the whole fine grid (the reference the window is tested against).
     """
     fb = fivebar or shipped_fivebar()
     t = shipped_track_half() if track_half is None else track_half
@@ -464,12 +549,15 @@ def solve(
     memo: dict[tuple[int, int, bytes], _Crossings] = {}
     solved = 0
 
-    def pinned(sd: _Side, curve: Curve, w: int, i: int, key: bytes) -> _Crossings:
+    def pinned(sd: _Side, curve: Curve, w: int, i: int, key: bytes, around: _Crossings | None = None) -> _Crossings:
         nonlocal solved
         k = (len(sd.pair_a), w, key)
         if k not in memo:
             solved += 1
-            memo[k] = _solve_pinned(sd, w, curve, i)
+            sel = None if around is None or not window else _window(coarse, sd, around)
+            memo[k] = _solve_pinned(sd, w, curve, i, sel)
+            if sel is not None and not memo[k].theta.size:
+                memo[k] = _solve_pinned(sd, w, curve, i)  # nothing in the window: the whole grid
         return memo[k]
 
     # (side, wheel, vertex, window key, curve) of every pinned point, and its least pitch on the coarse grid.
@@ -492,7 +580,8 @@ def solve(
     top = max((v for v in least if math.isfinite(v)), default=0.0)
     points: list[WorldFloorPoint] = []
     for (name, w, i, key, curve), v in zip(todo, least, strict=True):
-        cr = pinned(fine, curve, w, i, key) if v >= top - REFINE_MARGIN_DEG else memo[(len(coarse.pair_a), w, key)]
+        cr0 = memo[(len(coarse.pair_a), w, key)]
+        cr = pinned(fine, curve, w, i, key, cr0) if v >= top - REFINE_MARGIN_DEG else cr0
         xp, zp = float(curve.cx[i]), float(curve.cz[i])
         if cr.theta.size:
             j = int(np.argmin(np.abs(cr.theta)))
@@ -589,16 +678,36 @@ class BoundCheck:
     """Peak |pitch| minus the floor, deg (negative: below it)."""
     worst_roll_below_deg: float
     """Least ``|roll| - roll(X)`` over the grounded samples, deg (negative: below the per-position bound)."""
+    off_track_samples: int = 0
+    """Samples with six wheels down left out because a wheel strayed more than ``lateral_tol`` off its track."""
 
 
-def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> BoundCheck:
+HALF_WHEELBASE = 0.71
+"""The wheels' largest distance along the chassis from its centre, m (the rear axle's, 0.71 m at rest)."""
+
+
+def track_offset(trace: Mapping[str, Array]) -> Array:
+    """How far the wheel farthest off its track lies from it, m, per sample (chassis ``y`` and ``yaw_true``).
+
+    A wheel ``a`` along and ``+/-t`` across the chassis sits at lateral ``y + a sin(yaw) +/- t cos(yaw)``,
+    off its track ``+/-t`` by at most ``|y| + A |sin(yaw)| + t (1 - cos(yaw))`` (``A`` = :data:`HALF_WHEELBASE`).
+    """
+    y = np.abs(np.asarray(trace["y"], dtype=np.float64))
+    yaw = np.asarray(trace["yaw_true"], dtype=np.float64)
+    return np.asarray(y + HALF_WHEELBASE * np.abs(np.sin(yaw)) + shipped_track_half() * (1.0 - np.cos(yaw)))
+
+
+def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float, lateral_tol: float = math.inf) -> BoundCheck:
     """Compare a recorded trace (chassis ``x``, ``pitch_true``, wheel contacts) with a world's floor.
 
     A sample with every wheel down is a grounded pose, so its ``|pitch|`` and ``|roll|`` may not lie
     below :attr:`WorldFloor.pitch_at_x` and :attr:`WorldFloor.roll_at_x` at its chassis position; the
     peak may not lie below the floor when the episode kept its wheels down somewhere the floor binds
     (``pitch(X) >= floor - tol``). A traversal with a wheel in the air there is not bound by a floor of
-    grounded poses.
+    grounded poses. Nor is one whose wheels left the tracks the floor's profiles run along: on terrain
+    that changes across the path (rocks, a 2-D rough patch) samples with a wheel more than ``lateral_tol``
+    off its track (:func:`track_offset`) are left out and counted (``off_track_samples``). The default,
+    no limit, suits terrain uniform along each track's side (steps, yawed included; slopes; ISO roads).
     """
     pitch = np.degrees(np.abs(np.asarray(trace["pitch_true"], dtype=np.float64)))
     x = np.asarray(trace["x"], dtype=np.float64)
@@ -609,7 +718,8 @@ def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> Bo
     yaw = float(np.max(np.abs(np.asarray(trace["yaw_true"], dtype=np.float64))))
     slack = shipped_track_half() * math.sin(yaw) + 0.68 * (1.0 - math.cos(yaw)) + X_BIN
     least = _least_near(x, floor.chassis_x, floor.pitch_at_x, slack)
-    inside = down & np.isfinite(least)
+    on_track = track_offset(trace) <= lateral_tol
+    inside = down & np.isfinite(least) & on_track
     worst = float(np.min(pitch[inside] - least[inside])) if inside.any() else math.inf
     roll = np.degrees(np.abs(np.asarray(trace["roll_true"], dtype=np.float64)))
     least_roll = _least_near(x, floor.chassis_x, floor.roll_at_x, slack)
@@ -621,6 +731,7 @@ def check_trace(floor: WorldFloor, trace: Mapping[str, Array], tol: float) -> Bo
         grounded_at_binding=bool(binding.any()),
         peak_below_deg=float(np.max(pitch)) - floor.pitch_deg,
         worst_roll_below_deg=worst_roll,
+        off_track_samples=int((down & np.isfinite(least) & ~on_track).sum()),
     )
 
 

@@ -196,7 +196,19 @@ drop 32 cm                          0.96 [1.11]   2.63 [4.04]
 asymmetric step 20 cm               0.39 [0.49]   0.58 [0.83]
 steps up to 25 cm                   0.33 [0.42]   0.35 [0.39]
 rough 3 cm RMS                      0.71 [0.93]   0.84 [0.87]
+ditch 40 cm wide, 20 cm deep        1.72 [2.02]   3.03 [4.00]
+slope 15 deg, cross-slope 5 deg     0.70 [0.80]   0.72 [0.73]
+rocks (terrain world 8)             0.63 [0.71]   0.57 [0.64]
+ISO road class C (terrain world 34) 0.30 [0.54]   0.29 [0.32]
 =================================== ============= =============
+
+A ditch's floor is hidden from a sensor 0.53 m up until the ray over its near
+edge drops the depth within the width: the sensor within ``0.53 w / d`` of the
+edge (1.1 m for this ditch, 0.6 m for a 36 cm ditch 30 cm deep). Until then the
+preview reads the far wall's lowest return as the floor (the highest floor the
+rays allow, :func:`suspension.task.preview._fill_holes`), which errs shallow by
+the unseen depth: the ditch misses the 1 cm target because of what no ray has
+reached, not the map (the old level fill gave 4.0 cm here).
 
 The faces dominate: a face placed 1 cm off moves its 0.1 m cell by a tenth of
 its height (3.2 cm on the 32 cm step). A drop's edge is hidden from above and

@@ -313,6 +313,7 @@ class PreviewMapper:
         self._seed_cell = np.zeros((2, n), dtype=bool)
         self._ground_w = np.zeros((2, n))
         self._riser_w = np.zeros((2, n))
+        self._riser_low = np.full((2, n), np.inf)  # the lowest riser return of the latest scan that hit the cell
         self._w_time = np.zeros((2, n))
         self._registered = False
         self._edges: list[list[list[float]]] = [[], []]  # per side, located drop edges [s, last seen]
@@ -492,6 +493,7 @@ class PreviewMapper:
             self._seed_cell = np.concatenate([self._seed_cell, np.zeros((2, grow), dtype=bool)], axis=1)
             self._ground_w = np.concatenate([self._ground_w, np.zeros((2, grow))], axis=1)
             self._riser_w = np.concatenate([self._riser_w, np.zeros((2, grow))], axis=1)
+            self._riser_low = np.concatenate([self._riser_low, np.full((2, grow), np.inf)], axis=1)
             self._w_time = np.concatenate([self._w_time, np.zeros((2, grow))], axis=1)
         return idx
 
@@ -521,6 +523,13 @@ class PreviewMapper:
                 decay = np.exp2((self._w_time[side, cells] - p.t) / EVIDENCE_HALF_LIFE)
                 n_riser = np.bincount(off, weights=riser.astype(float), minlength=len(count))[hit]
                 self._riser_w[side, cells] = self._riser_w[side, cells] * decay + n_riser
+                if riser.any():
+                    # The face's lowest return this scan saw, per cell (the latest scan reaches lowest: the rays
+                    # steepen as the rover nears). Below both levels around it, the face is a hole's far wall.
+                    low = np.full(len(count), np.inf)
+                    np.minimum.at(low, off[riser], z[sel][riser])
+                    rc = np.flatnonzero(np.isfinite(low))
+                    self._riser_low[side, rc + base] = low[rc]
                 self._ground_w[side, cells] = self._ground_w[side, cells] * decay + count[hit] - n_riser
                 self._w_time[side, cells] = p.t
                 self._view_start[side] = p.s + float(qx.min())
@@ -631,6 +640,7 @@ class PreviewMapper:
         win = slice(lo, hi)
         h = self._h[:, win]
         rw = self._riser_w[:, win]
+        low = self._riser_low[:, win]
         gw = self._ground_w[:, win]
         wt = self._w_time[:, win]
         known = (self._n[:, win] > 0) & (gw >= rw)
@@ -649,18 +659,21 @@ class PreviewMapper:
         lone &= (np.abs(h - prev_h) > RISER_MIN_DZ) & (np.abs(h - next_h) > RISER_MIN_DZ)
         known &= ~lone
         riser = np.where(lone, riser + gw * age, np.where(known, 0.0, riser))
+        edge = np.zeros(known.shape, dtype=bool)
         for side in (0, 1):
             for edge_s, _ in self._edges[side]:
                 c = math.floor((edge_s - self._origin) / MAP_CELL) - lo
-                if 0 <= c < hi - lo and not known[side, c]:
-                    riser[side, c] += 1.0
+                if 0 <= c < hi - lo:
+                    edge[side, c] = True  # known or not: a hole's near edge is often its last ground cell
+                    if not known[side, c]:
+                        riser[side, c] += 1.0
         # The cells that register zeta: scanned ground, not the seeds (the wheels' own contacts register nothing).
         reg = known & ~self._seed_cell[:, win]
         zero = np.zeros((2, 1))
         self._cache = _Filled(
             lo,
             top,
-            _fill(h, known, riser),
+            _fill(h, known, riser, np.where(known, np.inf, low), edge),
             np.asarray(known.any(axis=1)),
             np.concatenate([zero, np.cumsum(np.where(reg, h, 0.0), axis=1)], axis=1),
             np.concatenate([zero, np.cumsum(reg, axis=1)], axis=1),
@@ -800,13 +813,15 @@ def _neighbours(h: Array, known: np.ndarray) -> tuple[Array, Array, np.ndarray, 
     return hb, ha, before >= 0, after < n
 
 
-def _fill(h: Array, known: np.ndarray, riser: Array) -> Array:
+def _fill(h: Array, known: np.ndarray, riser: Array, low: Array | None = None, edge: np.ndarray | None = None) -> Array:
     """``h`` (one row per side) with its unknown cells filled (module docstring's query).
 
     Args:
         h: Cell heights (meaningful where ``known``).
         known: Cells with a ground height.
         riser: Riser evidence of each unknown cell (its riser and drop-edge evidence; 0 where known).
+        low: The lowest riser return seen in each unknown cell (inf: none), m; None: no holes filled.
+        edge: The cells holding a located drop edge (with ``low``).
     """
     rows, n = h.shape
     i = np.broadcast_to(np.arange(n), h.shape)
@@ -830,4 +845,34 @@ def _fill(h: Array, known: np.ndarray, riser: Array) -> Array:
     ramp = hb + (ha - hb) * (i - before) / np.maximum(after - before, 1)
     inner = np.where(w > 0, stepped, np.where(ha >= hb, ramp, ha))
     fill = np.where(before < 0, ha, np.where(after >= n, hb, inner))
+    if low is not None:
+        _fill_holes(fill, before, after, low, np.zeros(h.shape, dtype=bool) if edge is None else edge, hb, ha)
     return np.where(known, h, fill)
+
+
+def _fill_holes(fill: Array, before: Array, after: Array, low: Array, edge: np.ndarray, hb: Array, ha: Array) -> None:
+    """Lower, in place, the unseen floor of every hole: a gap whose face returns lie below both its sides.
+
+    A ditch's floor is hidden from a sensor this low until the rover is close (the rays that pass its near
+    edge meet the far wall), and both sides of the gap stand at about one level, so the step-or-ramp fill
+    reads it as level ground. The far wall's returns tell otherwise: the floor lies below the lowest of
+    them, ``z_w``. When the gap holds a located drop edge before its wall returns and ``z_w`` is more than
+    :data:`RISER_MIN_DZ` below both sides' levels, the gap's cells from that edge to its last wall return
+    read ``z_w``: the highest floor the rays allow, so the estimate errs shallow, never deeper than seen.
+    (Without the edge, low face returns are a riser's, scattered along the path by the range noise.)
+    """
+    n = fill.shape[1]
+    gap = np.isfinite(low) & (before >= 0) & (after < n)
+    gaps = {(int(r), int(before[r, c]), int(after[r, c])) for r, c in zip(*np.nonzero(gap), strict=True)}
+    for r, b, a in sorted(gaps):
+        zw = float(low[r, b + 1 : a].min())
+        depth = min(hb[r, b + 1], ha[r, b + 1]) - zw
+        ev = np.flatnonzero(edge[r, b:a]) - 1  # from the gap's last ground cell on (-1: that cell)
+        walls = np.flatnonzero(np.isfinite(low[r, b + 1 : a]))
+        # A hole has a near edge the rays passed over: a located drop edge before the wall. Without one, low
+        # face returns are a riser's scattered along the path by range noise (a step's, onto its own top).
+        if not len(ev) or ev[0] >= walls[0] or depth <= RISER_MIN_DZ:
+            continue
+        first = b + 1 + max(int(ev[0]), 0)
+        last = b + 1 + int(walls[-1])
+        fill[r, first : last + 1] = np.minimum(fill[r, first : last + 1], zw)
