@@ -49,7 +49,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -71,8 +71,43 @@ from suspension.sim.terrain import (
     Terrain,
 )
 
-if TYPE_CHECKING:
-    from suspension.task.scenario import Scenario
+
+class TerrainFields(Protocol):
+    """What a terrain's factory and caption read of a scenario (a :class:`~suspension.task.scenario.Scenario`).
+
+    Named here rather than imported: the scenario looks its terrain up in this registry, so the registry
+    taking the scenario's type would tie the two modules into a circle.
+    """
+
+    @property
+    def step_height(self) -> float:
+        """Step height (a drop's, a ditch's depth), m."""
+        ...
+
+    @property
+    def roughness(self) -> float:
+        """RMS height of rough ground, m."""
+        ...
+
+    @property
+    def approach(self) -> float:
+        """Distance from the front axle at rest to the terrain's feature, m."""
+        ...
+
+    @property
+    def face_yaw_deg(self) -> float:
+        """The step face's yaw to the path, deg."""
+        ...
+
+    @property
+    def edge_radius(self) -> float:
+        """Rounding radius of the step's top edge, m."""
+        ...
+
+    @property
+    def terrain_params(self) -> tuple[tuple[str, Any], ...]:
+        """A family's drawn parameters, ``(name, value)`` pairs."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -81,9 +116,9 @@ class TerrainEntry:
 
     name: str
     """Registry name (``Scenario.terrain``, ``--scenario``)."""
-    build: Callable[[Scenario, int], Terrain]
+    build: Callable[[TerrainFields, int], Terrain]
     """Factory: the scenario and the episode seed -> the terrain (seeded kinds draw theirs from the seed)."""
-    caption: Callable[[Scenario], str]
+    caption: Callable[[TerrainFields], str]
     """One phrase for a table's caption, e.g. ``step 0.320 m``."""
     description: str
     """One line for ``--help``."""
@@ -114,7 +149,7 @@ def get(name: str) -> TerrainEntry:
     return _REGISTRY[name]
 
 
-def _p(s: Scenario) -> dict[str, Any]:
+def _p(s: TerrainFields) -> dict[str, Any]:
     """The scenario's drawn terrain parameters as a dict (empty when none were drawn)."""
     return dict(s.terrain_params)
 
