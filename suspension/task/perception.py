@@ -34,29 +34,9 @@ the height relative to it. An attitude error ``delta`` (or a mount error)
 tilts the profile: a point at horizontal distance ``x`` moves up by about
 ``x tan(delta)``.
 
-**Step estimator** (:func:`find_faces`). Along the fan (near to far), the
-profile ``q_z`` is split by binary segmentation: the split minimising the two
-sides' squared deviation from their means is a face candidate when the two
-sides' medians differ by at least ``min_face_height``. With ground level ``g``
-and top level ``t`` (those medians at first) and ``h = t - g``, the face's x
-is the median x of the riser's own returns: the run of points, contiguous
-along the fan around the split, between ``g + h/4`` and ``t - h/4`` (with
-none, midway between the two points either side of the split; for a drop,
-whose riser is hidden from above, the last point before the split on the
-upper level). Then ``g`` and ``t`` are re-taken as the
-medians of the points more than a margin ``3 sigma(r) + 2 cm`` before and
-after the face and within ``LEVEL_WINDOW`` of it (at least the
-``MIN_LEVEL_POINTS`` nearest ones, where the fan is sparse far away), and the
-face is re-located; three passes. A riser spanning more than
-``MAX_RISER_WIDTH`` in x beyond its margins is a slope, not a face. The
-segmentation then recurses into each side without the riser's points (at most
-``MAX_FACES_PER_SCAN`` levels deep). Because the two levels are medians of
-point sets separated horizontally by ``Delta x = top_x - ground_x``, an
-attitude error ``delta`` gives a height error of ``tan(delta) Delta x``; on
-this rover's fan ``Delta x`` is 0.4-1.6 times the distance to the face (the
-far level's points get sparser with range), so a 1 deg pitch error reads the
-32 cm step 1-4 cm too high between 1 and 3.6 m. It also moves the face by a
-few mm (the points lie below the chassis centre).
+**Step estimator.** The profile's faces, each with its height, are found by
+:func:`~suspension.task.faces.find_faces` (:mod:`suspension.task.faces` has the
+segmentation and how an attitude error moves a face's height).
 
 **Odometry and the map.** Wheel odometry integrates the six wheel hinges'
 angle increments times the wheel radius (0.15 m), with a per-episode scale
@@ -121,52 +101,7 @@ radius; the next face is the nearest one not retired; with none the output is
 (50.0, 0.0). Unlike the simulator's list of faces, the scan also sees real
 edges the terrain does not list as faces (the far end of the step's 12 m top).
 
-Where the preset figures come from (the collected figures are in the project's
-shared reference ``sensors.md``):
-
-``ideal``
-    ``sim.next_face()`` exactly, with the same float operations as
-    ``ClosedLoop.observation`` (the paper's protocol; its numbers do not move).
-
-``lidar`` (a 3D spinning lidar, Ouster OS0/OS1 class, one vertical fan of it)
-    Ranging: Ouster's REV7 sensor configuration quotes +/-2.5 cm accuracy;
-    Hokuyo's UTM-30LX quotes sigma < 10 mm with +/-30 mm accuracy, and the
-    URG-04LX +/-3 % at 1-4 m (Kneip et al., ICRA 2009). We take the
-    statistical part as ``sigma = 1.0 cm + 0.3 % r`` and the systematic part as a
-    per-episode offset ``U(-2, 2) cm`` (within Ouster's +/-2.5 cm). Blind
-    zone 0.3 m (OS1; the OS0's is 0.5 m). Angular layout: 56 beams at 1.44 deg
-    (an OS0-64: 64 beams over 90 deg, mounted pitched down 35 deg so its 56
-    beams below the horizon span -1 to -80 deg: steep enough to keep the
-    riser and the ground at its foot in view until the front wheels meet it,
-    with the chassis pitched up by the climb). 10 Hz (Ouster and Velodyne run 10-20 Hz;
-    the Livox Mid-360 10 Hz), latency 0.1 s (one rotation plus processing; the
-    SICK TiM's documented delay is about 67 ms). Dropout 1 % (suggested in
-    sensors.md; more at grazing incidence is not modelled). The fan of a
-    spinning unit fires all its beams at once, so the sweep's 7 cm motion
-    smear at 0.7 m/s does not apply within the fan.
-
-``stereo`` (a RealSense D435-class depth camera, one image column)
-    Depth error ``dz = z^2 dd / (f b)``: with the D435's 50 mm baseline, its
-    focal length of about 450 px at 848 x 480 (assumed) and a disparity error
-    of 0.15 px (between librealsense issue 3904's 0.08 px and the 0.32 px
-    measured on flight cameras, NASA Tech Brief NPO-42487), ``sigma = 0.0067 r^2``
-    (27 mm at 2 m, 60 mm at 3 m; Intel's datasheet gives < 2 % at 2 m). We apply
-    it to the range rather than the depth along the optical axis (within
-    ``1 / cos`` of 29 deg, the column's half field of view). Depth scale error
-    ``N(0, 1 %)`` per episode. Minimum range 0.2 m (D435 0.17-0.28 m), maximum
-    6 m. 48 rows over the column's 58 deg vertical field of view, pitched
-    down so it spans -1 to -59 deg. 15 Hz, latency 0.08 s (RealSense depth 60-70
-    ms, end to end 85-133 ms: librealsense 1242, 4955; ZED about 80 ms:
-    zed-sdk 425). Dropout 5 % (stereo loses texture-poor patches; more on
-    textureless faces is not modelled).
-
-Both non-ideal presets: wheel contact sensing on (``contact_relocalise`` and
-``contact_odometry``), wheel odometry scale error 1 % and noise 2 % (wheel
-plus IMU odometry reaches about 3 % over 650 m, Kilic et al. 2021; flat-ground
-slip of a few % is left to the physics, which produces it), sensor mount
-pitch error ``N(0, 0.1 deg)`` per episode (the residual after calibration; an
-uncalibrated mount adds 0.5-2 deg: marked (mem) in sensors.md, so a plausible
-figure, not an authoritative one), smallest reported face 8 cm.
+The presets' figures, and where each comes from, are in :mod:`suspension.task.sensors`.
 
 **Terrain preview** (``Observation.preview``, :mod:`suspension.task.preview`,
 which has its equations). Per side, the mean ground height over 0.1 m cells at
@@ -223,27 +158,25 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.settings import SettingsError, check_choice, check_range
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import WHEEL_RADIUS, WHEELS
+from suspension.task.faces import LEVEL_WINDOW as LEVEL_WINDOW
+from suspension.task.faces import MAX_FACES_PER_SCAN as MAX_FACES_PER_SCAN
+from suspension.task.faces import MAX_RISER_WIDTH as MAX_RISER_WIDTH
+from suspension.task.faces import MIN_LEVEL_POINTS as MIN_LEVEL_POINTS
+from suspension.task.faces import FaceDetection, find_faces
 from suspension.task.observation import NO_OBSTACLE_DISTANCE
 from suspension.task.preview import PreviewMapper
+from suspension.task.sensors import PRESETS as PRESETS
+from suspension.task.sensors import SPECS as SPECS
+from suspension.task.sensors import PerceptionSpec, spec
 
 Array = NDArray[np.float64]
-Mask = NDArray[np.bool_]
 Contacts = tuple[NDArray[np.intp], Array, Array]
 """Wheel-terrain contacts: (wheel index, levelled normal's x, its z), one entry per contact."""
 
 SENSOR_SITE = "terrain_sensor"
 """Name of the chassis site the scan is cast from."""
-MAX_FACES_PER_SCAN = 3
-"""Most faces one scan may report (binary-segmentation splits)."""
-LEVEL_WINDOW = 0.6
-"""Ground and top points are taken within this horizontal distance of the face, m."""
-MIN_LEVEL_POINTS = 3
-"""Fewest points taken for a level: where the fan is sparse (far away) the nearest ones beyond the window."""
-MAX_RISER_WIDTH = 0.2
-"""A riser spanning more than this in x (beyond its noise margin) is a slope, not a face, m."""
 ODOMETRY_DRIFT = 0.15
 """Growth of a mapped face's position uncertainty per sqrt(metre) driven, m (the fusion's process noise).
 
@@ -263,298 +196,6 @@ TOUCH_GATE = 0.5
 RETIRE_SLACK = 1.0
 """A face a wheel has touched is retired without the rear wheel's contact once odometry puts it this far behind, m."""
 _EPS_T = 1e-9
-
-
-@dataclass(frozen=True)
-class PerceptionSpec:
-    """One terrain sensor and odometry's figures (sources in the module docstring)."""
-
-    name: str
-    """Preset name."""
-    exact: bool = False
-    """Return the simulator's exact next face (the paper's perfect map); every other field is then unused."""
-    rays: int = 48
-    """Rays in the scan fan."""
-    elevation_top_deg: float = -1.0
-    """Elevation of the shallowest ray relative to the chassis's x axis, deg (negative: below)."""
-    elevation_bottom_deg: float = -67.0
-    """Elevation of the steepest ray, deg."""
-    rate_hz: float = 10.0
-    """Scan rate, Hz."""
-    latency_s: float = 0.1
-    """Delay from a scan to its result being applied, s."""
-    range_min: float = 0.3
-    """Blind zone: no return nearer than this, m."""
-    range_max: float = 20.0
-    """No return farther than this, m."""
-    range_sigma: float = 0.0
-    """Constant part of the range noise's standard deviation, m."""
-    range_sigma_per_m: float = 0.0
-    """Part of the range noise's standard deviation proportional to range (a fraction)."""
-    range_sigma_per_m2: float = 0.0
-    """Part of the range noise's standard deviation proportional to range squared, 1/m (stereo)."""
-    range_bias: float = 0.0
-    """Half-width of the per-episode uniform range offset, m."""
-    range_scale_sigma: float = 0.0
-    """Standard deviation of the per-episode range scale error (a fraction)."""
-    dropout: float = 0.0
-    """Probability that a ray returns nothing."""
-    mount_pitch_sigma_deg: float = 0.0
-    """Standard deviation of the per-episode sensor mount pitch error, deg."""
-    odometry_scale_sigma: float = 0.0
-    """Standard deviation of the per-episode wheel-odometry scale error (a fraction)."""
-    odometry_noise: float = 0.0
-    """White noise on each step's odometry increment, as a fraction of it."""
-    min_face_height: float = 0.08
-    """Smallest height change reported as a face, m."""
-    contact_relocalise: bool = False
-    """Relocalise a mapped face when a wheel meets it (wheel contact sensing; see the module docstring)."""
-    contact_odometry: bool = False
-    """Odometry from the wheels on the ground, by the contact angle and the suspension's kinematics (see above)."""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise SettingsError(f"name={self.name!r} is not valid: a non-empty string")
-        if not isinstance(self.exact, bool):
-            raise SettingsError(f"exact={self.exact!r} is not valid: true or false")
-        if isinstance(self.rays, bool) or not isinstance(self.rays, int):
-            raise SettingsError(f"rays={self.rays!r} is not valid: an integer from 8 to 256")
-        check_range("rays", self.rays, 8, 256)
-        check_range("elevation_top_deg", self.elevation_top_deg, -60.0, 10.0, unit="deg")
-        check_range("elevation_bottom_deg", self.elevation_bottom_deg, -89.0, self.elevation_top_deg - 5.0, unit="deg")
-        check_range("rate_hz", self.rate_hz, 1.0, 100.0, unit="Hz")
-        check_range("latency_s", self.latency_s, 0.0, 1.0, unit="s")
-        check_range("range_min", self.range_min, 0.0, 2.0, unit="m")
-        check_range("range_max", self.range_max, self.range_min + 0.5, 200.0, unit="m")
-        check_range("range_sigma", self.range_sigma, 0.0, 0.5, unit="m")
-        check_range("range_sigma_per_m", self.range_sigma_per_m, 0.0, 0.2)
-        check_range("range_sigma_per_m2", self.range_sigma_per_m2, 0.0, 0.1, unit="1/m")
-        check_range("range_bias", self.range_bias, 0.0, 0.2, unit="m")
-        check_range("range_scale_sigma", self.range_scale_sigma, 0.0, 0.1)
-        check_range("dropout", self.dropout, 0.0, 1.0)
-        check_range("mount_pitch_sigma_deg", self.mount_pitch_sigma_deg, 0.0, 5.0, unit="deg")
-        check_range("odometry_scale_sigma", self.odometry_scale_sigma, 0.0, 0.2)
-        check_range("odometry_noise", self.odometry_noise, 0.0, 1.0)
-        check_range("min_face_height", self.min_face_height, 0.01, 0.3, unit="m")
-        for name in ("contact_relocalise", "contact_odometry"):
-            if not isinstance(getattr(self, name), bool):
-                raise SettingsError(f"{name}={getattr(self, name)!r} is not valid: true or false")
-
-    def sigma(self, r: Array | float) -> Array | float:
-        """Range noise standard deviation at range ``r``, m."""
-        return self.range_sigma + self.range_sigma_per_m * r + self.range_sigma_per_m2 * r * r
-
-    def elevations(self) -> Array:
-        """The rays' nominal elevations, rad, steepest first (near to far along flat ground)."""
-        return np.radians(np.linspace(self.elevation_bottom_deg, self.elevation_top_deg, self.rays))
-
-
-_COMMON = {
-    "odometry_scale_sigma": 0.01,
-    "odometry_noise": 0.02,
-    "mount_pitch_sigma_deg": 0.1,
-    "contact_relocalise": True,
-    "contact_odometry": True,
-}
-
-SPECS: dict[str, PerceptionSpec] = {
-    "ideal": PerceptionSpec("ideal", exact=True),
-    "lidar": PerceptionSpec(
-        "lidar",
-        rays=56,
-        elevation_top_deg=-1.0,
-        elevation_bottom_deg=-80.0,
-        rate_hz=10.0,
-        latency_s=0.1,
-        range_min=0.3,
-        range_max=20.0,
-        range_sigma=0.010,
-        range_sigma_per_m=0.003,
-        range_bias=0.02,
-        dropout=0.01,
-        **_COMMON,  # type: ignore[arg-type]
-    ),
-    "stereo": PerceptionSpec(
-        "stereo",
-        rays=48,
-        elevation_top_deg=-1.0,
-        elevation_bottom_deg=-59.0,
-        rate_hz=15.0,
-        latency_s=0.08,
-        range_min=0.2,
-        range_max=6.0,
-        range_sigma_per_m2=0.0067,
-        range_scale_sigma=0.01,
-        dropout=0.05,
-        **_COMMON,  # type: ignore[arg-type]
-    ),
-}
-"""Every preset's figures (sources in the module docstring)."""
-
-PRESETS = tuple(SPECS)
-"""Preset names."""
-
-
-def spec(preset: str) -> PerceptionSpec:
-    """The figures of ``preset`` (one of :data:`PRESETS`)."""
-    check_choice("perception preset", preset, PRESETS)
-    return SPECS[preset]
-
-
-@dataclass(frozen=True)
-class FaceDetection:
-    """A face found in one scan, in the level frame of the chassis centre at the scan."""
-
-    x: float
-    """Horizontal distance from the chassis centre to the face, m."""
-    height: float
-    """Height change across the face, m (negative: a drop)."""
-    ground_x: float
-    """Median x of the points taken as the level before the face, m."""
-    top_x: float
-    """Median x of the points taken as the level after the face, m."""
-
-
-def _median(a: Array) -> float:
-    """Median of a short array (numpy's median costs ~10 us of overhead per call on a few dozen values)."""
-    v = sorted(a.tolist())
-    n = len(v)
-    return float(v[n // 2]) if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2.0
-
-
-def _best_split(z: Array, min_side: int) -> tuple[int, float] | None:
-    """(k, |mean(z[k:]) - mean(z[:k])|) for the k minimising both sides' squared deviation from their means."""
-    n = len(z)
-    if n < 2 * min_side:
-        return None
-    c1 = np.cumsum(z)
-    c2 = np.cumsum(z * z)
-    k = np.arange(min_side, n - min_side + 1)
-    left = c2[k - 1] - c1[k - 1] ** 2 / k
-    right = (c2[-1] - c2[k - 1]) - (c1[-1] - c1[k - 1]) ** 2 / (n - k)
-    i = int(np.argmin(left + right))
-    kk = int(k[i])
-    return kk, abs((c1[-1] - c1[kk - 1]) / (n - kk) - c1[kk - 1] / kk)
-
-
-def _level(sel: Mask, dist: Array) -> Mask:
-    """``sel``, or if it holds fewer than MIN_LEVEL_POINTS, the MIN_LEVEL_POINTS candidates nearest the face."""
-    if sel.sum() >= MIN_LEVEL_POINTS:
-        return sel
-    cand = np.flatnonzero(np.isfinite(dist))
-    out = np.zeros(len(sel), dtype=bool)
-    out[cand[np.argsort(dist[cand])[:MIN_LEVEL_POINTS]]] = True
-    return out
-
-
-def _refine(
-    x: Array, z: Array, m: Array, k: int, g: float, t: float, min_height: float
-) -> tuple[FaceDetection | None, int, int]:
-    """Locate the face between levels g and t in one segment; also the index range its riser occupies."""
-    face = None
-    gx = tx = math.nan
-    near = np.zeros(len(x), dtype=bool)
-    margin = _median(m)
-    for _ in range(3):
-        loc = _locate(x, z, k, g, t, margin)
-        if loc is None or loc[1] > MAX_RISER_WIDTH:
-            face = None
-            break
-        face = loc[0]
-        before = x < face - m
-        after = x > face + m
-        # Within LEVEL_WINDOW of the face, or the few nearest points when the fan is sparse there (far away).
-        near = _level(before & (x > face - LEVEL_WINDOW), np.where(before, face - x, np.inf))
-        if t < g:
-            # Beyond a drop's edge the riser is hidden: the lower level starts after the shadow.
-            far = after
-        else:
-            far = _level(after & (x < face + LEVEL_WINDOW), np.where(after, x - face, np.inf))
-        if not near.any() or not far.any():
-            face = None
-            break
-        g, t = _median(z[near]), _median(z[far])
-        gx, tx = _median(x[near]), _median(x[far])
-    if face is None:
-        return None, len(x), len(x)
-    inside = np.flatnonzero((x >= face - m) & (x <= face + m))
-    a = int(inside[0]) if len(inside) else int(np.flatnonzero(near)[-1]) + 1
-    b = int(inside[-1]) + 1 if len(inside) else a
-    if abs(t - g) < min_height:
-        return None, a, b
-    return FaceDetection(x=face, height=t - g, ground_x=gx, top_x=tx), a, b
-
-
-def _segment(
-    x: Array, z: Array, m: Array, lo: int, hi: int, min_height: float, depth: int, out: list[FaceDetection]
-) -> None:
-    """Binary segmentation of the profile [lo, hi): a face at the best split, then each side without its riser."""
-    if depth <= 0:
-        return
-    best = _best_split(z[lo:hi], 2)
-    # The means' difference is a cheap first test: a flat segment's is noise, far below half a face.
-    if best is None or best[1] < min_height / 2:
-        return
-    k = best[0]
-    split = lo + k
-    g, t = _median(z[lo:split]), _median(z[split:hi])
-    if abs(t - g) < min_height:
-        return
-    det, a, b = _refine(x[lo:hi], z[lo:hi], m[lo:hi], k, g, t, min_height)
-    if det is None:
-        a, b = k, k
-    else:
-        out.append(det)
-    _segment(x, z, m, lo, lo + a, min_height, depth - 1, out)
-    _segment(x, z, m, lo + b, hi, min_height, depth - 1, out)
-
-
-def _locate(x: Array, z: Array, k: int, g: float, t: float, margin: float) -> tuple[float, float] | None:
-    """(face x, riser width) at the split before index k between the levels g and t, or None."""
-    h = t - g
-    if h < 0.0:
-        # A drop: the riser faces away, so the edge is the last point before the split still on the upper level.
-        i = k - 1
-        while i >= 0 and z[i] < g + h / 2:
-            i -= 1
-        return (float(x[i]), 0.0) if i >= 0 else None
-    # The riser's own returns: the run of points between the levels around the split (contiguous along the
-    # fan, so a far point that happens to lie between the levels is not taken for part of this riser).
-    band = (z > g + h / 4) & (z < t - h / 4)
-    a = b = k
-    while a > 0 and band[a - 1]:
-        a -= 1
-    while b < len(z) and band[b]:
-        b += 1
-    if b > a:
-        xr = x[a:b]
-        return _median(xr), max(float(xr.max() - xr.min()) - 2 * margin, 0.0)
-    if k <= 0 or k >= len(z):
-        return None
-    return (float(x[k - 1]) + float(x[k])) / 2, 0.0
-
-
-def find_faces(x: Array, z: Array, min_height: float, margin: float | Array = 0.03) -> list[FaceDetection]:
-    """Faces in a terrain profile, nearest first.
-
-    Args:
-        x: Horizontal distances of the returns ahead of the chassis centre, in fan order (near to far), m.
-        z: Their heights relative to the chassis centre, m.
-        min_height: Smallest height change reported, m.
-        margin: How far from a face a point must be to count as level ground, m (a scalar, or one per
-            point: the ranging noise makes risers look thick).
-
-    Returns:
-        The faces found. Each one's height is the median height of the points after it minus that of the
-        points before it, both within :data:`LEVEL_WINDOW` of the face; under an attitude error ``delta``
-        it is off by about ``tan(delta) * (top_x - ground_x)``.
-    """
-    x = np.asarray(x, dtype=float)
-    z = np.asarray(z, dtype=float)
-    m = np.array(np.broadcast_to(np.asarray(margin, dtype=float), x.shape))
-    faces: list[FaceDetection] = []
-    _segment(x, z, m, 0, len(z), min_height, MAX_FACES_PER_SCAN, faces)
-    return sorted(faces, key=lambda f: f.x)
 
 
 def level_rotation(pitch: float, roll: float) -> Array:

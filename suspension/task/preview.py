@@ -148,7 +148,7 @@ from suspension.sim.terrain import Terrain
 from suspension.types import Array
 
 if TYPE_CHECKING:
-    from suspension.task.perception import PerceptionSpec
+    from suspension.task.sensors import PerceptionSpec
 
 PREVIEW_START = -0.7
 """First look-ahead point, m ahead of the chassis centre (under the rear wheels, at -0.71 m at rest)."""
