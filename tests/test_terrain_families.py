@@ -9,9 +9,10 @@ import pytest
 
 from suspension.evaluation.cli import main
 from suspension.settings import SettingsError
+from suspension.sim.heightfields import ISO_BAND, ISO_N0, RoadTerrain
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import front_axle_x
-from suspension.sim.terrain import ISO_BAND, ISO_N0, DitchTerrain, RoadTerrain
+from suspension.sim.terrain import DitchTerrain
 from suspension.task import terrains
 from suspension.task.protocol import load
 from suspension.task.scenario import Scenario

@@ -34,7 +34,7 @@ seed, each parameter uniform on its range unless said; :data:`FAMILIES`):
   class is driven up at walking pace; 10 deg across tilts the track by 12 cm).
 * ``rough``: an ISO 8608 road profile per side, class A-D with equal odds and
   ``Gd(n0)`` log-uniform within the class (A from 8e-6 m^3), over 6 m
-  (:class:`~suspension.sim.terrain.RoadTerrain` states the PSD).
+  (:class:`~suspension.sim.heightfields.RoadTerrain` states the PSD).
 * ``rocks``: 2-5 rocks 5-20 cm high, 25-50 cm long, 1-2 m apart, each under the
   left wheels, the right ones, or across both (a ridge 1.0-1.4 m wide) with
   equal odds.
@@ -54,18 +54,13 @@ from typing import Any, Protocol
 import numpy as np
 
 from suspension.settings import check_choice
+from suspension.sim.heightfields import ISO_8608_CLASSES, RoadTerrain, Rock, RocksTerrain, RoughTerrain, SlopeTerrain
 from suspension.sim.terrain import (
-    ISO_8608_CLASSES,
     WHEEL_TRACK_HALF,
     AsymmetricStepTerrain,
     DitchTerrain,
     DropTerrain,
     FlatTerrain,
-    RoadTerrain,
-    Rock,
-    RocksTerrain,
-    RoughTerrain,
-    SlopeTerrain,
     StepsTerrain,
     StepTerrain,
     Terrain,
