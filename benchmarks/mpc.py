@@ -26,9 +26,9 @@ import sys
 
 import numpy as np
 
+from suspension.analysis.floor import floor_deg
 from suspension.controllers import make
 from suspension.controllers.mpc import MPCSettings, make_mpc
-from suspension.evaluation.floor import floor_deg
 from suspension.evaluation.harness import run_episode
 from suspension.task.scenario import Scenario
 

@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
+from suspension.analysis.floor import floor_deg
 from suspension.controllers import make
 from suspension.controllers.base import Observation
 from suspension.controllers.mpc import QP, KinematicModel, MPCSettings, Stages, lqr_terminal, make_mpc
-from suspension.evaluation.floor import floor_deg
 from suspension.evaluation.harness import run_episode
 from suspension.sim.kinematics import casadi_pose, shipped_fivebar
 from suspension.sim.posture import PLAN_TOLERANCE, shipped_posture_plan

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from control import dlqr
 
+from suspension.analysis.floor import FloorSolver, brute_force_min_pitch, climb_path, floor_deg
 from suspension.controllers import make
 from suspension.controllers.base import LINK_LIMIT, Observation
 from suspension.controllers.mpc import QP, MPCController, MPCSettings, Stages, lqr_terminal, make_mpc
 from suspension.controllers.pid import PIDSettings
-from suspension.evaluation.floor import FloorSolver, brute_force_min_pitch, climb_path, floor_deg
 from suspension.evaluation.harness import run_episode
 from suspension.settings import SettingsError
 from suspension.task.scenario import Scenario

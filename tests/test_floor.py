@@ -8,17 +8,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from suspension.evaluation.cli import main
-from suspension.evaluation.floor import (
+from suspension.analysis.floor import (
     Mechanism,
     default_fivebar,
     floor_deg,
     least_link_limit,
     mechanism_floor,
 )
+from suspension.analysis.floor_lifted import Cut, _Problem, centre_of_mass, lifted_floor, mass_model
+from suspension.analysis.floor_phases import phase_table
+from suspension.evaluation.cli import main
 from suspension.evaluation.floor_cmd import read_trace_csv
-from suspension.evaluation.floor_lifted import Cut, _Problem, centre_of_mass, lifted_floor, mass_model
-from suspension.evaluation.floor_phases import phase_table
 from suspension.settings import SettingsError
 from suspension.sim.scene import build_spec
 

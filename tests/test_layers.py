@@ -11,13 +11,15 @@ RANK = {
     "types": 0,
     "settings": 0,
     "outputs": 0,
+    "palette": 0,
     "sim": 1,
     "estimation": 1,
-    "task": 2,
-    "controllers": 3,
-    "envs": 4,
-    "evaluation": 4,
-    "training": 5,
+    "analysis": 2,
+    "task": 3,
+    "controllers": 4,
+    "envs": 5,
+    "evaluation": 5,
+    "training": 6,
 }
 """Each top-level part of the package and its layer: a module may import only from lower layers or its own part."""
 

@@ -3,7 +3,8 @@
 import matplotlib.pyplot as plt
 import pytest
 
-from suspension.evaluation import palette, plots
+from suspension import palette
+from suspension.evaluation import plots
 from suspension.evaluation import sweep as sw
 from suspension.evaluation.harness import ControllerResult, evaluate
 from suspension.task.scenario import Scenario
@@ -71,7 +72,7 @@ def test_the_rocker_bogie_links_figure_draws_no_control_links():
 
 
 def test_the_phases_figure_dots_a_coinciding_trace(passive, monkeypatch):
-    from suspension.evaluation import floor_plots
+    from suspension.analysis import floor_plots
     from suspension.sim.scene import front_axle_x
 
     figs = []

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from numpy.typing import ArrayLike
 
+from suspension.analysis.floor import floor_deg
 from suspension.controllers import make
-from suspension.evaluation.floor import floor_deg
 from suspension.evaluation.harness import run_episode
 from suspension.evaluation.world_floor import WorldFloor, centre_curve, check_trace, solve, world_floor
 from suspension.sim.scene import WHEEL_RADIUS, front_axle_x

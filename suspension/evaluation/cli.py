@@ -716,8 +716,8 @@ def output_files(
 
 def _phase_files(results: Sequence[ControllerResult], scenario: Scenario) -> dict[str, str | bytes]:
     """Where each controller loses to the floor: a per-phase table and figure (the five-bar on a step up)."""
+    from suspension.analysis.floor_plots import phases_png
     from suspension.evaluation.floor_cmd import phases_table
-    from suspension.evaluation.floor_plots import phases_png
     from suspension.sim.scene import front_axle_x
 
     face_x = front_axle_x() + scenario.approach

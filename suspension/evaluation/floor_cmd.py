@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from suspension.evaluation.floor import (
+from suspension.analysis.floor import (
     PAPER_FLOOR_HEIGHTS,
     FloorPoint,
     Mechanism,
@@ -205,7 +205,7 @@ def phases_table(
     markdown: bool = True,
 ) -> tuple[str, list[dict[str, Any]]]:
     """Each trace's peak pitch against the floor, phase by phase: the table and its rows as dicts."""
-    from suspension.evaluation.floor_phases import phase_table
+    from suspension.analysis.floor_phases import phase_table
 
     rows, doc = [], []
     for label, tr in traces.items():
@@ -292,7 +292,7 @@ def _map(fn: Any, items: list[Any], jobs: int, desc: str = "", progress: bool = 
 
 
 def _lifted(args: tuple[float, float, Mechanism, float]) -> Any:
-    from suspension.evaluation.floor_lifted import lifted_floor
+    from suspension.analysis.floor_lifted import lifted_floor
 
     h, m, mech, payload = args
     return lifted_floor(h, m, mech, payload_kg=payload)
@@ -455,11 +455,11 @@ def run(args: argparse.Namespace) -> int:
         doc["phases"] += phase_doc
         sections.append((f"Where each controller loses to the floor ({args.results}, {height * 100:g} cm step)", table))
         if args.out is not None:
-            from suspension.evaluation.floor_plots import phases_png
+            from suspension.analysis.floor_plots import phases_png
 
             figures["phases.png"] = phases_png(traces, face_x, height, mech0)
     if args.out is not None and param == "link_limit":
-        from suspension.evaluation.floor_plots import floor_vs_link_png
+        from suspension.analysis.floor_plots import floor_vs_link_png
 
         curves: dict[float, list[tuple[float, float]]] = {}
         for cell, fp in zip(cells, points, strict=True):

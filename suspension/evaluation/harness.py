@@ -87,7 +87,7 @@ def count_outcomes(episodes: Iterable[dict[str, Any]]) -> dict[str, int]:
 def episode_floors(terrain: Any) -> tuple[float, float]:
     """A world's (pitch floor, roll floor), deg, for its episodes' metrics.
 
-    A square, sharp step across the path is the step floor of :func:`suspension.evaluation.floor.floor_deg`
+    A square, sharp step across the path is the step floor of :func:`suspension.analysis.floor.floor_deg`
     (the tables' column, bit for bit; the general solver agrees to 1e-4 deg) with no roll (both sides alike);
     every other terrain is :func:`~suspension.evaluation.world_floor.world_floor`'s.
     """
@@ -99,8 +99,8 @@ def episode_floors(terrain: Any) -> tuple[float, float]:
 
 @functools.lru_cache(maxsize=16)
 def step_floor(height: float) -> float:
-    """:func:`suspension.evaluation.floor.floor_deg` of a square step ``height`` m high, cached in-process."""
-    from suspension.evaluation.floor import floor_deg
+    """:func:`suspension.analysis.floor.floor_deg` of a square step ``height`` m high, cached in-process."""
+    from suspension.analysis.floor import floor_deg
 
     return floor_deg(height)
 

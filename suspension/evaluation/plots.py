@@ -36,8 +36,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from suspension import palette
 from suspension.controllers.base import LINK_LIMIT
-from suspension.evaluation import palette
 from suspension.evaluation.harness import ControllerResult, Episode
 from suspension.evaluation.metrics import PITCH_LIMIT_DEG
 from suspension.sim.scene import WHEEL_RADIUS, front_axle_x

@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from suspension import palette
 from suspension.controllers import fingerprint
-from suspension.evaluation import palette
 from suspension.evaluation.harness import count_outcomes
 from suspension.evaluation.parallel import Job, JobResult, run_jobs
 from suspension.outputs import atomic_write

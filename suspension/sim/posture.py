@@ -9,7 +9,7 @@ wheel (``rho sin(theta + alpha) = dz``), and the remaining wheel's height error
 changes sign across the curve (marching squares, linear interpolation between
 neighbouring reachable grid poses). :meth:`FloorSolver.crossings` returns the
 curve's points with their pitch; :meth:`FloorSolver.min_pitch` the least
-``|pitch|`` among them. ``suspension.evaluation.floor`` takes the floor as the
+``|pitch|`` among them. ``suspension.analysis.floor`` takes the floor as the
 largest of these minima along every wheel's climb.
 
 Plan. The floor's pointwise argmin jumps across the link range (the least

@@ -5,10 +5,10 @@
 climb into phases by the wheel in the face region (``-r - 0.02 <= x_w <= 0``)
 or, between two wheels' climbs, the next wheel to climb, and reads the floor at
 that moment: during a climb the grounded floor of
-:mod:`suspension.evaluation.floor` interpolated along the wheel's path at its
+:mod:`suspension.analysis.floor` interpolated along the wheel's path at its
 projected position; between climbs the least pitch with the next wheel on the
 ground where it is and the ones ahead on top (the grounded class of
-:mod:`suspension.evaluation.floor_lifted`, whose interpolated side constraints
+:mod:`suspension.analysis.floor_lifted`, whose interpolated side constraints
 hold where the grid search of the grounded floor loses the pose near the
 corner). The gap between the chassis pitch and the floor at the same moment
 says where, and by how much, a controller sits above the mechanism's limit.
@@ -23,14 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.evaluation.floor import (
+from suspension.analysis.floor import (
     DEFAULT_PATH_POINTS,
     Mechanism,
     climb_path,
     default_fivebar,
     floor_profile,
 )
-from suspension.evaluation.floor_lifted import Cut, grounded_least
+from suspension.analysis.floor_lifted import Cut, grounded_least
 from suspension.sim.kinematics import FiveBar
 from suspension.sim.scene import WHEEL_RADIUS
 

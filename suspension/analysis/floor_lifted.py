@@ -1,6 +1,6 @@
 """The floor when a wheel may leave its surface for a while: a gait that lifts a wheel.
 
-Problem. As in :mod:`suspension.evaluation.floor`, both sides are alike on a step
+Problem. As in :mod:`suspension.analysis.floor`, both sides are alike on a step
 across the path, so one side's planar five-bar and the chassis pitch
 ``theta`` describe a pose; lifting one wheel per side means lifting the same
 wheel on both sides (lifting it on one side only leaves the other side's three
@@ -59,7 +59,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.evaluation.floor import (
+from suspension.analysis.floor import (
     DEFAULT_PATH_POINTS,
     WHEEL_NAMES,
     Mechanism,

@@ -15,9 +15,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
-from suspension.evaluation import palette
-from suspension.evaluation.floor import Mechanism
-from suspension.evaluation.floor_phases import PHASES, floor_along
+from suspension import palette
+from suspension.analysis.floor import Mechanism
+from suspension.analysis.floor_phases import PHASES, floor_along
 
 PAPER_SAC_DEG = 10.73
 """The seed paper's peak pitch for SAC on the 32 cm step, deg."""
