@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from suspension.evaluation.floor_cmd import main
+from suspension.evaluation.cli import main
 
 TARGET_S = 60.0
 ARGS = ["floor", "--sweep", "link_limit=37:82:5", "--heights", "0.25,0.32,0.35", "--jobs", "2"]

@@ -176,7 +176,7 @@ def test_interrupt_leaves_nothing_behind(capsys, tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("suspension.evaluation.cli.evaluate", interrupted)
+    monkeypatch.setattr("suspension.evaluation.commands.common.evaluate", interrupted)
     out_dir = tmp_path / "res" / "deeper"
     assert main([*QUICK, "--out", str(out_dir), "--video", str(tmp_path / "v" / "x.png")]) == 130
     assert "interrupted" in capsys.readouterr().err
@@ -437,7 +437,7 @@ def test_field_runs_default_to_20_episodes_and_print_their_protocol(capsys, monk
         seen["episodes"] = episodes
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("suspension.evaluation.cli._evaluate_all", fake)
+    monkeypatch.setattr("suspension.evaluation.commands.run.evaluate_all", fake)
     assert main(["run", "--protocol", "field", "--no-progress"]) == 130
     assert seen["episodes"] == 20
     capsys.readouterr()

@@ -80,7 +80,7 @@ def no_simulation(monkeypatch):
     def refuse(*args, **kwargs):
         raise Simulated("a simulation started on bad input")
 
-    monkeypatch.setattr("suspension.evaluation.cli.evaluate", refuse)
+    monkeypatch.setattr("suspension.evaluation.commands.common.evaluate", refuse)
     monkeypatch.setattr("suspension.evaluation.sweep.run_jobs", refuse)
     monkeypatch.setattr("suspension.evaluation.suite.run_jobs", refuse)
     monkeypatch.setattr("suspension.task.loop.build_loop", refuse)

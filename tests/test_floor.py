@@ -18,7 +18,7 @@ from suspension.analysis.floor import (
 from suspension.analysis.floor_lifted import Cut, _Problem, centre_of_mass, lifted_floor, mass_model
 from suspension.analysis.floor_phases import phase_table
 from suspension.evaluation.cli import main
-from suspension.evaluation.floor_cmd import read_trace_csv
+from suspension.evaluation.commands.floor import read_trace_csv
 from suspension.settings import SettingsError
 from suspension.sim.scene import build_spec
 

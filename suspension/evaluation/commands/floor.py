@@ -322,8 +322,9 @@ def world_profile(family: str, seed: int, step: float = 0.1) -> tuple[Any, Any, 
     terrain = world.build_terrain(seed)
     wf = world_floor(terrain)
     start = front_axle_x() + world.approach
-    params = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in world.terrain_params
-                       if k != "rocks")
+    params = ", ".join(
+        f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in world.terrain_params if k != "rocks"
+    )
     lines = [
         f"world: {world.caption()} (seed {seed}{'; ' + params if params else ''}), "
         f"course start {start:.3f} m (the front axle {world.approach:.2f} m ahead at rest)",
