@@ -437,7 +437,7 @@ def test_field_runs_default_to_20_episodes_and_print_their_protocol(capsys, monk
         seen["episodes"] = episodes
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("suspension.evaluation.commands.run.evaluate_all", fake)
+    monkeypatch.setattr("suspension.evaluation.commands.common.evaluate_all", fake)
     assert main(["run", "--protocol", "field", "--no-progress"]) == 130
     assert seen["episodes"] == 20
     capsys.readouterr()

@@ -15,8 +15,7 @@ from typing import Any
 
 from suspension.controllers import available
 from suspension.evaluation import baseline as bl
-from suspension.evaluation.commands.common import CliError, Progress, controller_names
-from suspension.evaluation.commands.flags import Formatter, examples, path_arg, progress_flag
+from suspension.evaluation.commands import common, flags
 from suspension.outputs import check_writable
 from suspension.task.protocol import available as protocol_names
 from suspension.task.protocol import load as load_protocol
@@ -27,7 +26,7 @@ def _table_flags(p: argparse.ArgumentParser) -> None:
     """``baseline check|update``: which protocol's table, and where it is."""
     p.add_argument("--protocol", default="paper", choices=protocol_names(), help="whose table")
     p.add_argument(
-        "--file", type=path_arg, default=None, metavar="FILE", help="the table (default: the protocol's own)"
+        "--file", type=flags.path_arg, default=None, metavar="FILE", help="the table (default: the protocol's own)"
     )
 
 
@@ -38,8 +37,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="the regression table of peak pitch: check or update",
         description="Rerun the committed regression table of a protocol (paper: three heights x seeds 0..2; "
         "field: 0.32 m x 20 worlds) and compare.",
-        formatter_class=Formatter,
-        epilog=examples("suspension-eval baseline check", "suspension-eval baseline update"),
+        formatter_class=flags.Formatter,
+        epilog=flags.examples("suspension-eval baseline check", "suspension-eval baseline update"),
     )
     bsub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     check = bsub.add_parser(
@@ -47,18 +46,20 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="rerun and exit 1 on a regression",
         description="Exit 1 when a row's peak pitch is worse or better than its baseline by more than the row's "
         "tolerance, its success count changed, or a registered controller has no row.",
-        formatter_class=Formatter,
-        epilog=examples("suspension-eval baseline check", "suspension-eval baseline check --controller pid"),
+        formatter_class=flags.Formatter,
+        epilog=flags.examples("suspension-eval baseline check", "suspension-eval baseline check --controller pid"),
     )
     _table_flags(check)
     check.add_argument("--controller", default="all", help="a comma list of controllers to check, or all")
-    progress_flag(check)
+    flags.progress_flag(check)
     update = bsub.add_parser(
         "update",
         help="rerun and rewrite the table",
         description="Rerun every registered controller on the baseline's scenarios and rewrite the file.",
-        formatter_class=Formatter,
-        epilog=examples("suspension-eval baseline update", "suspension-eval baseline update --file my_table.json"),
+        formatter_class=flags.Formatter,
+        epilog=flags.examples(
+            "suspension-eval baseline update", "suspension-eval baseline update --file my_table.json"
+        ),
     )
     _table_flags(update)
     update.add_argument(
@@ -71,7 +72,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         default="all",
         help="with --no-rounding: a comma list of controllers to rerun and rewrite, or all",
     )
-    progress_flag(update)
+    flags.progress_flag(update)
     p.set_defaults(func=run)
     return p
 
@@ -82,28 +83,32 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.file) if args.file is not None else bl.default_path(args.protocol)
     if args.action == "check":
         if not path.is_file():
-            raise CliError(f"--file {path}: no such file (make one: suspension-eval baseline update --file {path})")
+            raise common.CliError(
+                f"--file {path}: no such file (make one: suspension-eval baseline update --file {path})"
+            )
         try:
             doc = bl.load(path)
             base = bl.base_scenario(doc)
         except (ValueError, KeyError) as exc:
-            raise CliError(f"--file {path}: {exc}") from None
+            raise common.CliError(f"--file {path}: {exc}") from None
         if doc.get("protocol", "paper") != protocol.name:
-            raise CliError(
+            raise common.CliError(
                 f"--file {path} is the {doc.get('protocol', 'paper')} protocol's table, not {protocol.name}'s"
             )
         heights, episodes, tol = doc["heights"], int(doc["episodes"]), float(doc["tolerance_deg"])
-        controllers = controller_names(args.controller)
+        controllers = common.controller_names(args.controller)
     else:
         if not args.no_rounding and args.controller != "all":
             # Without --no-rounding every controller is rerun under the other kernels: the list would be ignored.
-            raise CliError(f"--controller {args.controller!r} needs --no-rounding (update reruns every controller)")
+            raise common.CliError(
+                f"--controller {args.controller!r} needs --no-rounding (update reruns every controller)"
+            )
         check_writable(path, directory=False)
         base = dataclasses.replace(Scenario(), seed=0)
         heights, episodes = bl.protocol_plan(protocol)
         tol = bl.DEFAULT_TOLERANCE_DEG
-        controllers = controller_names(args.controller) if args.no_rounding else available()
-    bar = Progress(len(controllers) * len(heights) * episodes, not args.no_progress)
+        controllers = common.controller_names(args.controller) if args.no_rounding else available()
+    bar = common.Progress(len(controllers) * len(heights) * episodes, not args.no_progress)
     try:
         rows = bl.run(controllers, base, heights, episodes, on_episode=bar, world=protocol.world)
     finally:
@@ -113,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 rows = bl.with_rounding(rows, bl.rerun_under_kernels(args.protocol, controllers, not args.no_progress))
             except RuntimeError as exc:
-                raise CliError(str(exc)) from None
+                raise common.CliError(str(exc)) from None
         bl.write(path, rows, base, heights, episodes, tol, protocol.name)
         print(bl.markdown(bl.compare(rows, rows, tol), tol))
         print(f"\nwrote {path}")

@@ -16,28 +16,7 @@ import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from suspension.evaluation.commands.common import (
-    CliError,
-    build_scenario,
-    check_counts,
-    check_outputs,
-    compute_floor,
-    controller_names,
-    evaluate_all,
-    for_rover,
-    policy_kwargs,
-    terrain_names,
-    video_bytes,
-)
-from suspension.evaluation.commands.flags import (
-    Formatter,
-    controller_flags,
-    examples,
-    int_arg,
-    path_arg,
-    progress_flag,
-    scenario_flags,
-)
+from suspension.evaluation.commands import common, flags
 from suspension.evaluation.harness import ControllerResult
 from suspension.evaluation.report import format_csv, format_json, format_markdown, format_table, trace_csv
 from suspension.outputs import write_files
@@ -67,8 +46,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "run",
         help="score controllers on one scenario (the default)",
         description="Run seeded episodes of each controller on one scenario and print the comparison table.",
-        formatter_class=Formatter,
-        epilog=examples(
+        formatter_class=flags.Formatter,
+        epilog=flags.examples(
             "suspension-eval run --controller sac",
             "suspension-eval run --step-height 0.28 --speed 0.5 --episodes 5 --format markdown",
             "suspension-eval run --controller pid,mpc --out results/ --video traversal.mp4",
@@ -76,21 +55,29 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             "suspension-eval run --fault imu-dropout@t=4,for=1 --fault encoder-bias:front_right@-0.5,bias=12",
         ),
     )
-    controller_flags(p)
-    scenario_flags(p)
+    flags.controller_flags(p)
+    flags.scenario_flags(p)
     _protocol_flag(p)
     p.add_argument(
-        "--episodes", type=int_arg, default=None, help="episodes per controller (default: 3 on paper, 20 on field)"
+        "--episodes",
+        type=flags.int_arg,
+        default=None,
+        help="episodes per controller (default: 3 on paper, 20 on field)",
     )
-    p.add_argument("--jobs", type=int_arg, default=1, help="parallel worker processes (the same numbers as serial)")
+    p.add_argument(
+        "--jobs", type=flags.int_arg, default=1, help="parallel worker processes (the same numbers as serial)"
+    )
     p.add_argument("--format", default="table", choices=FORMATS, help="output format")
     p.add_argument("--wide", action="store_true", help="every metric in the table (default: the 120-column set)")
-    p.add_argument("--out", type=path_arg, metavar="DIR", help="write results.json, trace CSVs and plots here")
+    p.add_argument("--out", type=flags.path_arg, metavar="DIR", help="write results.json, trace CSVs and plots here")
     p.add_argument("--no-floor", action="store_true", help="skip the quasi-static floor computation")
     p.add_argument(
-        "--video", type=path_arg, metavar="PATH", help="also render each controller's first episode (.mp4, .gif, .png)"
+        "--video",
+        type=flags.path_arg,
+        metavar="PATH",
+        help="also render each controller's first episode (.mp4, .gif, .png)",
     )
-    progress_flag(p)
+    flags.progress_flag(p)
     p.set_defaults(func=run)
     return p
 
@@ -103,11 +90,11 @@ def _world(args: argparse.Namespace) -> tuple[Protocol, Callable[[Scenario, int]
     protocol = load_protocol(args.protocol)
     if protocol.terrains is not None and getattr(args, "terrain", None) is not None:
         try:
-            protocol = protocol.restricted(tuple(terrain_names(args)))
+            protocol = protocol.restricted(tuple(common.terrain_names(args)))
         except SettingsError as exc:
-            raise CliError(f"--terrain: {exc}") from None
-    elif getattr(args, "terrain", None) is not None and len(terrain_names(args)) > 1:
-        raise CliError(
+            raise common.CliError(f"--terrain: {exc}") from None
+    elif getattr(args, "terrain", None) is not None and len(common.terrain_names(args)) > 1:
+        raise common.CliError(
             f"--terrain {args.terrain!r}: a list of families needs a protocol of families "
             f"(--protocol terrain); {args.protocol} runs one terrain"
         )
@@ -126,12 +113,14 @@ def run(args: argparse.Namespace) -> int:
     protocol, world = _world(args)
     if args.episodes is None:
         args.episodes = FIELD_EPISODES if protocol.randomised else 3
-    check_counts(args)
-    scenario = build_scenario(args)
-    controllers = for_rover(controller_names(args.controller), scenario.rover, explicit=args.controller != "all")
-    kwargs = policy_kwargs(args, controllers)
-    check_outputs(directory=args.out, file=args.video)
-    results = evaluate_all(
+    common.check_counts(args)
+    scenario = common.build_scenario(args)
+    controllers = common.for_rover(
+        common.controller_names(args.controller), scenario.rover, explicit=args.controller != "all"
+    )
+    kwargs = common.policy_kwargs(args, controllers)
+    common.check_outputs(directory=args.out, file=args.video)
+    results = common.evaluate_all(
         controllers,
         scenario,
         args.episodes,
@@ -141,11 +130,15 @@ def run(args: argparse.Namespace) -> int:
         keep=args.out is not None or args.video is not None,
         world=world,
     )
-    floor = None if args.no_floor else compute_floor(scenario)
+    floor = None if args.no_floor else common.compute_floor(scenario)
     render = {"table": format_table, "json": format_json, "csv": format_csv, "markdown": format_markdown}[args.format]
     text = render(results, scenario, floor, wide=args.wide, protocol=protocol)
     files = output_files(results, scenario, floor, protocol) if args.out is not None else {}
-    video = video_bytes(args.video, results, scenario, not args.no_progress, floor) if args.video is not None else None
+    video = (
+        common.video_bytes(args.video, results, scenario, not args.no_progress, floor)
+        if args.video is not None
+        else None
+    )
     # Everything is rendered before the first byte is written, so a failure leaves nothing half done.
     if args.out is not None:
         write_files(args.out, files)

@@ -13,23 +13,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from suspension.evaluation.commands.common import (
-    CliError,
-    Progress,
-    build_scenario,
-    check_counts,
-    check_outputs,
-    controller_names,
-)
-from suspension.evaluation.commands.flags import (
-    Formatter,
-    controller_flags,
-    examples,
-    parallel_flags,
-    path_arg,
-    progress_flag,
-    scenario_flags,
-)
+from suspension.evaluation.commands import common, flags
 from suspension.evaluation.report import settings_lines
 from suspension.outputs import write_files
 from suspension.settings import SettingsError
@@ -43,14 +27,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="five-bar controllers against the passive rocker-bogie on four terrains",
         description="Every controller on the five-bar and the passive ones on the rocker-bogie, on the 32 cm step, "
         "the 32 cm drop, a 20 cm step under the left wheels and 3 cm RMS rough ground.",
-        formatter_class=Formatter,
-        epilog=examples(
+        formatter_class=flags.Formatter,
+        epilog=flags.examples(
             "suspension-eval suite --jobs 2",
             "suspension-eval suite --controller passive,mpc --seeds 5",
             "suspension-eval suite --faults --jobs 2 --out faults/   # every controller against every fault",
         ),
     )
-    controller_flags(p, policy=False)
+    flags.controller_flags(p, policy=False)
     p.add_argument(
         "--terrain",
         default=None,
@@ -58,10 +42,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="the suite's terrains, a comma list of "
         f"{', '.join(n for n in terrains.available())} (default: step,drop,asymmetric-step,rough)",
     )
-    scenario_flags(p, terrain=False, seed_help="seed of each cell's first episode")
-    parallel_flags(p)
+    flags.scenario_flags(p, terrain=False, seed_help="seed of each cell's first episode")
+    flags.parallel_flags(p)
     p.add_argument(
-        "--out", type=path_arg, metavar="DIR", help="write suite.md here (with --faults: faults.md, faults.png)"
+        "--out", type=flags.path_arg, metavar="DIR", help="write suite.md here (with --faults: faults.md, faults.png)"
     )
     p.add_argument(
         "--faults",
@@ -80,7 +64,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="with --faults: a comma list of protocols (registered in suspension.evaluation.faults_suite.PROTOCOLS; "
         "default: paper)",
     )
-    progress_flag(p)
+    flags.progress_flag(p)
     p.set_defaults(func=run)
     return p
 
@@ -91,22 +75,22 @@ def run(args: argparse.Namespace) -> int:
 
     if args.faults:
         if args.terrain is not None:
-            raise CliError("--terrain picks the suite's terrains; the --faults suite runs on the step only")
+            raise common.CliError("--terrain picks the suite's terrains; the --faults suite runs on the step only")
         return _faults_suite(args)
     # Both only shape the faults suite: accepted here they were ignored and the full suite ran.
     given = [f for f, on in (("--no-monitor", args.no_monitor), ("--protocol", args.protocol is not None)) if on]
     if given:
         verb = "apply" if len(given) > 1 else "applies"
-        raise CliError(f"{' and '.join(given)} {verb} to the faults suite only: add --faults")
-    check_counts(args)
-    scenario = build_scenario(args)
-    controllers = controller_names(args.controller)
+        raise common.CliError(f"{' and '.join(given)} {verb} to the faults suite only: add --faults")
+    common.check_counts(args)
+    scenario = common.build_scenario(args)
+    controllers = common.controller_names(args.controller)
     try:
         cells_of = st.select(None if args.terrain is None else [t.strip() for t in args.terrain.split(",")])
     except SettingsError as exc:
-        raise CliError(f"--terrain {args.terrain!r}: {exc}") from None
-    check_outputs(directory=args.out)
-    bar = Progress(len(st.pairs(controllers)) * len(cells_of) * args.seeds, not args.no_progress)
+        raise common.CliError(f"--terrain {args.terrain!r}: {exc}") from None
+    common.check_outputs(directory=args.out)
+    bar = common.Progress(len(st.pairs(controllers)) * len(cells_of) * args.seeds, not args.no_progress)
     try:
         cells = st.run_suite(
             scenario,
@@ -133,23 +117,23 @@ def run(args: argparse.Namespace) -> int:
 def _faults_suite(args: argparse.Namespace) -> int:
     from suspension.evaluation import faults_suite as fs
 
-    check_counts(args)
+    common.check_counts(args)
     if args.fault:
-        raise CliError("--fault and --faults: the faults suite injects its own faults, one per row")
+        raise common.CliError("--fault and --faults: the faults suite injects its own faults, one per row")
     if args.backend != "local":
-        raise CliError("--faults runs on the local backend only")
-    scenario = build_scenario(args)
-    controllers = controller_names(args.controller)
+        raise common.CliError("--faults runs on the local backend only")
+    scenario = common.build_scenario(args)
+    controllers = common.controller_names(args.controller)
     protocol = args.protocol if args.protocol is not None else "paper"
     protocols = [p.strip() for p in protocol.split(",") if p.strip()]
     bad = [p for p in protocols if p not in fs.PROTOCOLS]
     if bad or not protocols:
-        raise CliError(
+        raise common.CliError(
             f"--protocol {protocol!r}: unknown {', '.join(bad) or 'protocol'}; choose from {', '.join(fs.PROTOCOLS)}"
         )
     planned = fs.plan(scenario, protocols, fs.FAULTS)  # validates every fault before anything runs
-    check_outputs(directory=args.out)
-    bar = Progress(len(planned) * len(controllers) * args.seeds, not args.no_progress)
+    common.check_outputs(directory=args.out)
+    bar = common.Progress(len(planned) * len(controllers) * args.seeds, not args.no_progress)
     try:
         cells = fs.run_faults_suite(
             scenario,

@@ -12,26 +12,7 @@ import argparse
 import dataclasses
 from typing import Any
 
-from suspension.evaluation.commands.common import (
-    CliError,
-    Interrupted,
-    Progress,
-    build_scenario,
-    check_counts,
-    check_outputs,
-    controller_names,
-    for_rover,
-    policy_kwargs,
-)
-from suspension.evaluation.commands.flags import (
-    Formatter,
-    controller_flags,
-    examples,
-    parallel_flags,
-    path_arg,
-    progress_flag,
-    scenario_flags,
-)
+from suspension.evaluation.commands import common, flags
 from suspension.evaluation.metrics import NUMERIC_METRICS
 from suspension.evaluation.report import settings_lines
 from suspension.evaluation.sweep import SWEEPABLE
@@ -46,8 +27,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="one scenario field over a range, every controller, several seeds per cell",
         description="Sweep one scenario field; each cell: the metric's mean and 95% t interval over the episodes "
         "that crossed, with the failures counted.",
-        formatter_class=Formatter,
-        epilog=examples(
+        formatter_class=flags.Formatter,
+        epilog=flags.examples(
             "suspension-eval sweep step_height=0.20:0.32:0.04 --seeds 3 --jobs 2 --out sweep/",
             "suspension-eval sweep speed=0.3,0.5,0.7 --controller pid,mpc",
             "suspension-eval sweep imu_noise=ideal,bmi088,mpu6050 --metric rms_pitch_deg",
@@ -56,13 +37,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "spec", metavar="PARAM=START:STOP:STEP", help=f"PARAM=a,b,c lists values; PARAM one of {', '.join(SWEEPABLE)}"
     )
-    controller_flags(p)
-    scenario_flags(p, seed_help="seed of each cell's first episode")
-    parallel_flags(p)
+    flags.controller_flags(p)
+    flags.scenario_flags(p, seed_help="seed of each cell's first episode")
+    flags.parallel_flags(p)
     p.add_argument("--metric", default="peak_pitch_deg", choices=NUMERIC_METRICS, help="the metric tabulated")
     p.add_argument(
         "--out",
-        type=path_arg,
+        type=flags.path_arg,
         metavar="DIR",
         help="write sweep.md and sweep.png here, and each finished episode to DIR/episodes/ as it completes "
         "(kept if the sweep is killed or interrupted)",
@@ -70,7 +51,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--resume", action="store_true", help="with --out: skip the episodes already finished in DIR/episodes/"
     )
-    progress_flag(p)
+    flags.progress_flag(p)
     p.set_defaults(func=run)
     return p
 
@@ -79,16 +60,18 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``sweep`` subcommand."""
     from suspension.evaluation import sweep as sw
 
-    check_counts(args)
-    scenario = build_scenario(args)
-    controllers = for_rover(controller_names(args.controller), scenario.rover, explicit=args.controller != "all")
-    kwargs = policy_kwargs(args, controllers)
+    common.check_counts(args)
+    scenario = common.build_scenario(args)
+    controllers = common.for_rover(
+        common.controller_names(args.controller), scenario.rover, explicit=args.controller != "all"
+    )
+    kwargs = common.policy_kwargs(args, controllers)
     spec = sw.Sweep.parse(args.spec)
     spec.scenarios(scenario)  # validate every value before running anything
     if args.resume and args.out is None:
-        raise CliError("--resume needs --out DIR (the directory of the sweep to resume)")
-    check_outputs(directory=args.out)
-    bar = Progress(len(spec.values) * len(controllers) * args.seeds, not args.no_progress)
+        raise common.CliError("--resume needs --out DIR (the directory of the sweep to resume)")
+    common.check_outputs(directory=args.out)
+    bar = common.Progress(len(spec.values) * len(controllers) * args.seeds, not args.no_progress)
     try:
         cells = sw.run_sweep(
             spec,
@@ -109,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
             raise
         bar.close()
         kept = len(list((args.out / "episodes").glob("*.json")))
-        raise Interrupted(
+        raise common.Interrupted(
             f"{kept} finished episodes are kept in {args.out / 'episodes'}: rerun with --resume to continue"
         ) from None
     finally:

@@ -2,7 +2,7 @@
 
 Example::
 
-    suspension-eval view --controller mpc             # MuJoCo's interactive viewer, real time
+    suspension-eval view --controller mpc
 """
 
 from __future__ import annotations
@@ -15,11 +15,10 @@ import time
 from typing import Any
 
 from suspension.controllers import Controller, make
-from suspension.evaluation.commands.common import CliError, build_scenario, controller_names, for_rover, policy_kwargs
-from suspension.evaluation.commands.flags import PROG, Formatter, controller_flags, examples, float_arg, scenario_flags
+from suspension.evaluation.commands import common, flags
 from suspension.settings import SettingsError, check_range
 
-VIEW_HINT = f"view opens a window: run it on a desktop, or under a virtual display (xvfb-run -a {PROG} view ...)"
+VIEW_HINT = f"view opens a window: run it on a desktop, or under a virtual display (xvfb-run -a {flags.PROG} view ...)"
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -29,17 +28,19 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="watch one controller in MuJoCo's interactive viewer, in real time",
         description="Open MuJoCo's viewer (mujoco.viewer.launch_passive) on the closed loop and step it in real time; "
         "close the window (or wait --max-seconds) to end. Needs a display.",
-        formatter_class=Formatter,
-        epilog=examples(
+        formatter_class=flags.Formatter,
+        epilog=flags.examples(
             "suspension-eval view --controller mpc", "suspension-eval view --controller passive --realtime 0.5"
         ),
     )
-    controller_flags(p, one=True)
-    scenario_flags(p, seed_help="the episode's seed")
-    p.add_argument("--realtime", type=float_arg, default=1.0, metavar="X", help="simulated seconds per wall second")
+    flags.controller_flags(p, one=True)
+    flags.scenario_flags(p, seed_help="the episode's seed")
+    p.add_argument(
+        "--realtime", type=flags.float_arg, default=1.0, metavar="X", help="simulated seconds per wall second"
+    )
     p.add_argument(
         "--max-seconds",
-        type=float_arg,
+        type=flags.float_arg,
         metavar="S",
         help="close the viewer after this many wall seconds (default: never)",
     )
@@ -51,7 +52,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 def _check_display() -> None:
     """Refuse ``view`` without a display (MuJoCo's viewer would end the process with a bare GLFW error)."""
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise CliError(f"no display (neither DISPLAY nor WAYLAND_DISPLAY is set): {VIEW_HINT}")
+        raise common.CliError(f"no display (neither DISPLAY nor WAYLAND_DISPLAY is set): {VIEW_HINT}")
     try:
         import glfw
     except ImportError:
@@ -62,7 +63,7 @@ def _check_display() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if not glfw.init():
-            raise CliError(f"cannot open the display {os.environ.get('DISPLAY', '')!r}: {VIEW_HINT}")
+            raise common.CliError(f"cannot open the display {os.environ.get('DISPLAY', '')!r}: {VIEW_HINT}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,18 +74,18 @@ def run(args: argparse.Namespace) -> int:
     from suspension.task import rules
     from suspension.task.loop import build_loop
 
-    names = controller_names(args.controller)
+    names = common.controller_names(args.controller)
     if len(names) != 1:
-        raise CliError(f"--controller {args.controller!r}: view shows one controller at a time")
+        raise common.CliError(f"--controller {args.controller!r}: view shows one controller at a time")
     try:
         check_range("--realtime", args.realtime, 0.01, 100.0)
         if args.max_seconds is not None:
             check_range("--max-seconds", args.max_seconds, 0.1, 86400.0, unit="s")
     except SettingsError as exc:
-        raise CliError(str(exc)) from None
-    scenario = build_scenario(args)
-    for_rover(names, scenario.rover, explicit=True)
-    kwargs = policy_kwargs(args, names)
+        raise common.CliError(str(exc)) from None
+    scenario = common.build_scenario(args)
+    common.for_rover(names, scenario.rover, explicit=True)
+    kwargs = common.policy_kwargs(args, names)
     _check_display()
     ctrl: Controller = make(names[0], **kwargs.get(names[0], {}))
     loop = build_loop(scenario, ctrl.actuation, scenario.seed)
