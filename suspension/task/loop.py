@@ -54,7 +54,7 @@ class ClosedLoop:
             imu_noise: IMU noise preset name.
             estimator: Estimator name.
             faults: Faults to inject (:mod:`suspension.task.faults`).
-            perception: Terrain-perception preset (:data:`suspension.task.perception.PRESETS`):
+            perception: Terrain-perception preset (:data:`suspension.task.sensors.PRESETS`):
                 ``ideal`` hands over the map's exact distance and height, as the paper did.
             imu_mount_deg: The IMU mount's (pitch, roll) misalignment, deg: the readings are
                 rotated by it before the noise, so the estimator reports the IMU's attitude.

@@ -179,7 +179,7 @@ class Protocol:
     description: str = ""
     """One sentence: what the protocol stands for."""
     perception: str = "ideal"
-    """Terrain perception of every episode (:data:`suspension.task.perception.PRESETS`)."""
+    """Terrain perception of every episode (:data:`suspension.task.sensors.PRESETS`)."""
     friction: Range | None = None
     """Wheel-terrain sliding friction coefficient."""
     payload_kg: Range | None = None
