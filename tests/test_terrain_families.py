@@ -9,9 +9,10 @@ import pytest
 
 from suspension.evaluation.cli import main
 from suspension.settings import SettingsError
+from suspension.sim.heightfields import ISO_BAND, ISO_N0, RoadTerrain
 from suspension.sim.rover import RoverSim
 from suspension.sim.scene import front_axle_x
-from suspension.sim.terrain import ISO_BAND, ISO_N0, DitchTerrain, RoadTerrain
+from suspension.sim.terrain import DitchTerrain
 from suspension.task import terrains
 from suspension.task.protocol import load
 from suspension.task.scenario import Scenario
@@ -223,8 +224,8 @@ def test_a_closed_pipe_is_no_traceback():
 
 
 def test_a_square_steps_episodes_carry_the_step_floor_bit_for_bit():
+    from suspension.analysis.floor import floor_deg
     from suspension.controllers import make
-    from suspension.evaluation.floor import floor_deg
     from suspension.evaluation.harness import run_episode
     from suspension.evaluation.world_floor import world_floor
 
