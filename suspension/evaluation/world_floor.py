@@ -1,6 +1,6 @@
 """The quasi-static floor on peak chassis pitch and roll over any terrain, from its map alone.
 
-:mod:`suspension.evaluation.floor` solves one square step across the path. Here
+:mod:`suspension.analysis.floor` solves one square step across the path. Here
 the terrain is only its map ``ground_height(x, y)``
 (:class:`~suspension.sim.terrain.Terrain`), so the same bound holds for every
 terrain family, present or future.
@@ -93,7 +93,7 @@ worlds, the paper's and four field worlds, and one world of each other kind, eve
 point's least pitch came out the same to the last bit as over the whole fine grid,
 and a test keeps that on three of them); pinned points are
 :data:`PATH_DS` apart along the curve (a 32 cm face gets 9, its corner arc 12).
-On the square step the result agrees with :func:`~suspension.evaluation.floor.floor_deg`
+On the square step the result agrees with :func:`~suspension.analysis.floor.floor_deg`
 to 1e-4 deg (14.6139 at 32 cm, 10.9197 at 25 cm). Raising the coarse grid to 181
 moves the pitch floors of a drop, a step sequence and 3 cm rough ground by under
 0.001 deg; halving ``PATH_DS`` moves the first two by under 0.001 deg and rough
