@@ -94,10 +94,11 @@ def test_out_writes_json_traces_with_units_and_plots(capsys, tmp_path):
     assert (out_dir / "pitch.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lines = (out_dir / "traces/passive_seed0.csv").read_text().splitlines()
     header = lines[0].split(",")
-    assert header[:6] == ["t_s", "x_m", "z_m", "speed_mps", "pitch_true_deg", "roll_true_deg"]
+    assert header[:7] == ["t_s", "x_m", "y_m", "z_m", "speed_mps", "pitch_true_deg", "roll_true_deg"]
     assert header == [csv_header(c) for c in TRACE_COLUMNS]
     # The CSV is in the reports' units: its peak |pitch| is the table's peak pitch in degrees.
-    pitch = np.array([float(line.split(",")[4]) for line in lines[1:]])
+    col = header.index("pitch_true_deg")
+    pitch = np.array([float(line.split(",")[col]) for line in lines[1:]])
     doc = json.loads((out_dir / "results.json").read_text())
     peak = doc["controllers"]["passive"]["episodes"][0]["metrics"]["peak_pitch_deg"]
     assert np.abs(pitch).max() == pytest.approx(peak, rel=1e-4)
