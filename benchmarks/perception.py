@@ -250,6 +250,10 @@ def profile_traverse(terrain: dict[str, Any], seeds: int) -> dict[str, Any]:
     face_x = faces[0].x if faces else None
     cols: dict[str, list[float]] = {k: [] for k in ("distance_true", "front_axle_x", "middle_axle_x", "rear_axle_x")}
     errs: dict[tuple[str, int], list[float]] = {k: [] for k in perceptions}
+    # On a ditch, the error outside the cells whose ground lies in it (below the platforms): what the sensor can
+    # see, apart from the floor no ray reaches until the sensor is within 0.53 w / d of the edge.
+    ditch = getattr(sim.terrain, "name", "") == "ditch"
+    errs_out: dict[tuple[str, int], list[float]] = {k: [] for k in perceptions}
     finish, cross, dt = sim.finish_x(), None, 0.0
     for k in range(int(sc.limit() / sc.physics.control_dt)):
         if k > 0:
@@ -265,6 +269,8 @@ def profile_traverse(terrain: dict[str, Any], seeds: int) -> dict[str, Any]:
             perc.update(sim, loop.estimate.pitch, loop.estimate.roll, dt)
             e = perc.preview_map.preview - truth
             errs[key].append(math.sqrt(float(np.mean(e * e))))
+            if ditch:
+                errs_out[key].append(math.sqrt(float(np.mean(np.where(truth < truth.max() - 0.01, 0.0, e) ** 2))))
         if face_x is not None and cols["front_axle_x"][-1] >= face_x - WHEEL_RADIUS:
             break  # the approach is over
         if cross is None and all(x > finish for x in wx):
@@ -282,6 +288,12 @@ def profile_traverse(terrain: dict[str, Any], seeds: int) -> dict[str, Any]:
         ]
         out[preset] = {
             "rms_cm": rms,
+            "rms_outside_ditch_cm": [
+                perception_errors({**trace, "profile_err": np.array(errs_out[(preset, s)])}, face_x)["profile_rms"]
+                for s in range(seeds)
+            ]
+            if ditch
+            else None,
             "scan_us": float(np.median(scan_cost[preset])),
             "update_us": float(np.median(update_cost[preset])),
         }
@@ -308,6 +320,9 @@ def profile_table(seeds: int) -> tuple[list[dict[str, Any]], list[str]]:
             if preset == TARGET_PRESET and not med <= TARGET_PROFILE_RMS_CM:
                 failures.append(f"preview RMS on {name} {med:.2f} cm > {TARGET_PROFILE_RMS_CM:.0f}")
         print(f"{name:36s} | {cells[0]:>15s} | {cells[1]:>15s}", flush=True)
+        if res[TARGET_PRESET]["rms_outside_ditch_cm"] is not None:
+            out = [float(np.median(res[p]["rms_outside_ditch_cm"])) for p in res]
+            print(f"{'  the same outside the ditch cells':36s} | {out[0]:6.2f}          | {out[1]:6.2f}", flush=True)
     for preset, c in costs.items():
         scan, upd = np.median([a for a, _ in c]), np.median([b for _, b in c])
         print(f"preview cost, {preset:6s}: {scan:6.1f} us per scan (its rays and returns), {upd:5.1f} us per update")

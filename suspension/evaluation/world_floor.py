@@ -146,7 +146,7 @@ COARSE_GRID = 61
 0.4 deg of the fine grid's on the step, drop and rough ground measured)."""
 REFINE_MARGIN_DEG = 1.0
 """Pinned points whose coarse least pitch is within this of the largest are solved again on the fine grid, deg."""
-WINDOW_MARGIN_DEG = 0.25
+WINDOW_MARGIN_DEG = 0.1
 """The fine pass searches the link angles around every coarse grounded pose whose |pitch| is within this of the
 point's coarse least, deg (each of the coarse grid's crossings, not only its least: two branches may compete)."""
 WINDOW_CELLS = 1
