@@ -234,13 +234,18 @@ class Curve:
     """Uniform sample spacing, m."""
     env: Array
     """The envelope at the uniform samples, m (the vertices lie on its linear interpolation)."""
+    denv: Array = field(init=False, repr=False)
+    """``env``'s steps between neighbouring samples, m (kept: :meth:`height` reads them many times)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "denv", np.diff(self.env))
 
     def height(self, x: Array) -> Array:
         """``E(x)``, linear between the uniform samples (the same as between the vertices), held at the ends."""
         k = np.clip((x - self.x0) / self.step, 0.0, len(self.env) - 1.0)
         i = np.minimum(k.astype(np.intp), len(self.env) - 2)
         f = k - i
-        return np.asarray(self.env[i] + f * (self.env[i + 1] - self.env[i]))
+        return np.asarray(self.env[i] + f * self.denv[i])
 
 
 def centre_curve(x: Array, z: Array, radius: float, dx: float = PROFILE_DX) -> Curve:
@@ -419,8 +424,9 @@ def _solve_pinned(side: _Side, w: int, curve: Curve, i0: int, sel: NDArray[np.in
         inside = (rho >= lo) & (rho <= hi)
         # Q at each pose's rho: tabulated on a fine uniform grid of rho, then read by each pose's fixed index.
         tx, tz = np.interp(grid_rho, dr, rx), np.interp(grid_rho, dr, rz)
-        ux = tx[k0] + kf * (tx[k0 + 1] - tx[k0]) - xp
-        uz = tz[k0] + kf * (tz[k0 + 1] - tz[k0]) - zp
+        # The table's steps once per branch (the same subtractions as per pose, a quarter of the gathers).
+        ux = tx[k0] + kf * np.diff(tx)[k0] - xp
+        uz = tz[k0] + kf * np.diff(tz)[k0] - zp
         # cos and sin of theta = angle(Q - P) - alpha without trigonometry (it is most of the cost otherwise).
         n = np.sqrt(ux * ux + uz * uz)
         c = (ux * ca + uz * sa) / n
