@@ -399,6 +399,26 @@ def test_baseline_flags_a_controller_without_a_row(capsys, tmp_path):
     assert "NO BASELINE" in capsys.readouterr().out
 
 
+def test_a_terrain_family_table_has_a_row_per_family_and_checks_them(capsys, tmp_path):
+    """The terrain protocol's table: one row per (controller, family), each family's worlds its own, checked."""
+    from suspension.task.protocol import load as load_protocol
+
+    protocol = load_protocol("terrain").restricted(("flat", "step"))
+    heights, episodes, families = bl.protocol_plan(load_protocol("terrain"))
+    assert heights == [] and episodes == bl.TERRAIN_EPISODES and len(families) == 9
+    rows = bl.run(["passive"], Scenario(), [], 1, families=["flat", "step"], protocol=protocol)
+    assert [(r.family, r.successes) for r in rows] == [("flat", 1), ("step", 1)]
+    assert rows[0].peak_pitch_deg < 1.0 < 5.0 < rows[1].peak_pitch_deg  # each row ran its own family's world
+    path = tmp_path / "t.json"
+    bl.write(path, rows, Scenario(), [], 1, 0.5, "terrain", ["flat", "step"])
+    doc = bl.load(path)
+    assert bl.families_of(doc) == ["flat", "step"] and bl.rows_from(doc) == rows
+    worse = [dataclasses.replace(rows[0]), dataclasses.replace(rows[1], peak_pitch_deg=rows[1].peak_pitch_deg - 2)]
+    verdicts = bl.compare(worse, rows, 0.5)
+    assert [(v.family, v.status) for v in verdicts] == [("flat", "ok"), ("step", "WORSE")]
+    assert "| passive | step |" in bl.markdown(verdicts, 0.5)
+
+
 def test_missing_baseline_file_is_an_error(capsys, tmp_path):
     assert main(["baseline", "check", "--file", str(tmp_path / "none.json")]) == 2
     assert "no such file" in capsys.readouterr().err

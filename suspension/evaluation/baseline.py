@@ -1,7 +1,8 @@
 """The committed regression table of peak pitch, and the check against it.
 
-The baseline holds, per protocol, controller and step height, the mean peak
-pitch over the crossing seeds, its spread, the number of successful episodes
+The baseline holds, per protocol, controller and step height (for a protocol
+that draws terrain families, per family instead), the mean peak pitch over the
+crossing seeds, its spread, the number of successful episodes
 and the mean time to cross, for fixed seeds. Each row's tolerance comes from
 its own seed spread: two standard errors of its mean (at least
 :data:`MIN_TOLERANCE_DEG`). The check reruns every registered controller on the
@@ -66,13 +67,22 @@ ROUNDING_SPREAD_FACTOR = 2.0
 FIELD_HEIGHTS = (0.32,)
 """Step height of a world-drawing protocol's table (its 20 worlds per row are the spread)."""
 FIELD_EPISODES = 20
+TERRAIN_EPISODES = 3
+"""Worlds per family of a terrain-family protocol's table (seeds 0-2 of each family: 27 worlds in all for
+nine families, about four minutes for four controllers on two cores' one)."""
 
 
-def protocol_plan(protocol: Any) -> tuple[list[float], int]:
-    """(heights, episodes per row) of a protocol's table: the paper's three heights x 3, or 0.32 m x 20 worlds."""
+def protocol_plan(protocol: Any) -> tuple[list[float], int, list[str]]:
+    """(heights, episodes per row, families) of a protocol's table.
+
+    The paper's three heights x 3 seeds; a world-drawing protocol's 0.32 m x 20 worlds; a terrain-family
+    protocol's families x :data:`TERRAIN_EPISODES` worlds each (every family draws its own heights).
+    """
+    if protocol.terrains is not None:
+        return [], TERRAIN_EPISODES, list(protocol.terrains)
     if protocol.randomised:
-        return list(FIELD_HEIGHTS), FIELD_EPISODES
-    return list(DEFAULT_HEIGHTS), DEFAULT_EPISODES
+        return list(FIELD_HEIGHTS), FIELD_EPISODES, []
+    return list(DEFAULT_HEIGHTS), DEFAULT_EPISODES, []
 
 
 def default_path(protocol: str = "paper") -> Path:
@@ -83,10 +93,11 @@ def default_path(protocol: str = "paper") -> Path:
 
 @dataclass(frozen=True)
 class Row:
-    """One controller on one step height."""
+    """One controller on one step height, or on one terrain family's worlds."""
 
     controller: str
     height: float
+    """Step height, m (0 on a family's row: each of its worlds draws its own)."""
     peak_pitch_deg: float
     successes: int
     episodes: int
@@ -102,6 +113,13 @@ class Row:
     """Fewest successes seen across the kernels (``None``: not measured; the count must then not change)."""
     successes_max: int | None = None
     """Most successes seen across the kernels."""
+    family: str | None = None
+    """The terrain family of a terrain-family protocol's row (``None``: a step height's row)."""
+
+    @property
+    def key(self) -> tuple[str, float, str]:
+        """What identifies the row in its table: controller, height, family."""
+        return (self.controller, self.height, self.family or "")
 
     def with_rounding(self, others: Sequence[Row]) -> Row:
         """This row with its rounding spread from the same row rerun under other kernels, tolerance widened."""
@@ -119,7 +137,7 @@ class Row:
         )
 
     @classmethod
-    def from_result(cls, result: ControllerResult, height: float) -> Row:
+    def from_result(cls, result: ControllerResult, height: float, family: str | None = None) -> Row:
         """Summarise a harness result; the tolerance is two standard errors of its mean, at least the floor."""
         s = result.summary
         n = len(result.episodes)
@@ -135,6 +153,7 @@ class Row:
             time_to_cross_s=s["time_to_cross_s"]["mean"],
             peak_pitch_sd=sd,
             tolerance_deg=round(tol, 4),
+            family=family,
         )
 
 
@@ -152,14 +171,25 @@ def run(
     episodes: int,
     on_episode: Callable[[Any], None] | None = None,
     world: Callable[[Scenario, int], Scenario] | None = None,
+    families: Sequence[str] = (),
+    protocol: Any = None,
 ) -> list[Row]:
-    """Evaluate every controller on every height (each episode in its protocol's ``world``)."""
+    """Evaluate every controller on every height, or on every terrain family.
+
+    A height's episodes run in ``world`` (the protocol's); a family's in ``protocol`` restricted to that
+    family, so its seeds 0, 1, ... draw that family's worlds.
+    """
     rows = []
     for name in controllers:
         for h in heights:
             scen = dataclasses.replace(base, step_height=h)
             res = evaluate(name, scen, episodes=episodes, on_episode=on_episode, world=world)
             rows.append(Row.from_result(res, h))
+        for fam in families:
+            res = evaluate(
+                name, base, episodes=episodes, on_episode=on_episode, world=protocol.restricted((fam,)).world
+            )
+            rows.append(Row.from_result(res, 0.0, fam))
     return rows
 
 
@@ -171,15 +201,17 @@ def write(
     episodes: int,
     tolerance: float,
     protocol: str = "paper",
+    families: Sequence[str] = (),
 ) -> None:
     """Write the baseline file atomically."""
-    doc = {
+    doc: dict[str, Any] = {
         "description": "Regression table of peak pitch per controller and step height (see README).",
         "command": "suspension-eval baseline update" + ("" if protocol == "paper" else f" --protocol {protocol}"),
         "protocol": protocol,
         "tolerance_deg": tolerance,
         "episodes": episodes,
         "heights": list(heights),
+        **({"families": list(families)} if families else {}),
         "scenario": _scenario_fields(base),
         "rows": [
             {
@@ -216,6 +248,8 @@ class Verdict:
     baseline: Row | None
     now: Row | None
     status: str
+    family: str = ""
+    """The row's terrain family ("" on a step height's row)."""
 
     @property
     def failed(self) -> bool:
@@ -268,20 +302,19 @@ def with_rounding(rows: Sequence[Row], reruns: dict[str, list[Row]]) -> list[Row
     """Each row with its rounding spread and success range from ``reruns`` (rows unchanged if none)."""
     if not reruns:
         return list(rows)
-    by_key = [{(r.controller, r.height): r for r in rr} for rr in reruns.values()]
+    by_key = [{r.key: r for r in rr} for rr in reruns.values()]
     out = []
     for r in rows:
-        key = (r.controller, r.height)
-        out.append(r.with_rounding([k[key] for k in by_key if key in k]))
+        out.append(r.with_rounding([k[r.key] for k in by_key if r.key in k]))
     return out
 
 
 def compare(baseline: Sequence[Row], now: Sequence[Row], tolerance: float) -> list[Verdict]:
     """Verdicts for every (controller, height) in either table."""
-    old = {(r.controller, r.height): r for r in baseline}
-    new = {(r.controller, r.height): r for r in now}
+    old = {r.key: r for r in baseline}
+    new = {r.key: r for r in now}
     out = []
-    for key in sorted(set(old) | set(new), key=lambda k: (k[0], k[1])):
+    for key in sorted(set(old) | set(new)):
         b, n = old.get(key), new.get(key)
         if b is None:
             status = "NO BASELINE"
@@ -295,7 +328,7 @@ def compare(baseline: Sequence[Row], now: Sequence[Row], tolerance: float) -> li
             status = "BETTER: update the baseline"
         else:
             status = "ok"
-        out.append(Verdict(key[0], key[1], b, n, status))
+        out.append(Verdict(key[0], key[1], b, n, status, key[2]))
     return out
 
 
@@ -309,7 +342,7 @@ def markdown(verdicts: Sequence[Verdict], tolerance: float) -> str:
         "Peak-pitch regression check (each row's tolerance from its seed spread and its rounding spread across BLAS "
         "kernels; success must stay within the counts seen across kernels)",
         "",
-        "| controller | step m | peak pitch deg (baseline) | peak pitch deg (now) | change | tolerance deg "
+        "| controller | step m or family | peak pitch deg (baseline) | peak pitch deg (now) | change | tolerance deg "
         "| success (baseline) | success (now) | cross s (baseline) | cross s (now) | status |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -322,7 +355,7 @@ def markdown(verdicts: Sequence[Verdict], tolerance: float) -> str:
             succ = f"{b.successes}/{b.episodes}" + (f" ({lo}-{hi})" if lo is not None and lo != hi else "")
         change = f"{n.peak_pitch_deg - b.peak_pitch_deg:+.2f}" if b and n else "-"
         lines.append(
-            f"| {v.controller} | {v.height:.2f} | {f(b.peak_pitch_deg if b else None)} | "
+            f"| {v.controller} | {v.family or f'{v.height:.2f}'} | {f(b.peak_pitch_deg if b else None)} | "
             f"{f(n.peak_pitch_deg if n else None)} | {change} | {tol} | "
             f"{succ} | {f'{n.successes}/{n.episodes}' if n else '-'} | "
             f"{f(b.time_to_cross_s if b else None)} | {f(n.time_to_cross_s if n else None)} | {v.status} |"
@@ -345,3 +378,8 @@ def rows_from(doc: dict[str, Any]) -> list[Row]:
             fields["peak_pitch_sd"] = num(r["peak_pitch_sd"])
         rows.append(Row(**fields))
     return rows
+
+
+def families_of(doc: dict[str, Any]) -> list[str]:
+    """The terrain families a loaded baseline's rows run over (none for a table of step heights)."""
+    return list(doc.get("families", []))

@@ -36,7 +36,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "baseline",
         help="the regression table of peak pitch: check or update",
         description="Rerun the committed regression table of a protocol (paper: three heights x seeds 0..2; "
-        "field: 0.32 m x 20 worlds) and compare.",
+        "field: 0.32 m x 20 worlds; terrain: each family x 3 worlds) and compare.",
         formatter_class=flags.Formatter,
         epilog=flags.examples("suspension-eval baseline check", "suspension-eval baseline update"),
     )
@@ -96,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
                 f"--file {path} is the {doc.get('protocol', 'paper')} protocol's table, not {protocol.name}'s"
             )
         heights, episodes, tol = doc["heights"], int(doc["episodes"]), float(doc["tolerance_deg"])
+        families = bl.families_of(doc)
         controllers = common.controller_names(args.controller)
     else:
         if not args.no_rounding and args.controller != "all":
@@ -105,12 +106,21 @@ def run(args: argparse.Namespace) -> int:
             )
         check_writable(path, directory=False)
         base = dataclasses.replace(Scenario(), seed=0)
-        heights, episodes = bl.protocol_plan(protocol)
+        heights, episodes, families = bl.protocol_plan(protocol)
         tol = bl.DEFAULT_TOLERANCE_DEG
         controllers = common.controller_names(args.controller) if args.no_rounding else available()
-    bar = common.Progress(len(controllers) * len(heights) * episodes, not args.no_progress)
+    bar = common.Progress(len(controllers) * (len(heights) + len(families)) * episodes, not args.no_progress)
     try:
-        rows = bl.run(controllers, base, heights, episodes, on_episode=bar, world=protocol.world)
+        rows = bl.run(
+            controllers,
+            base,
+            heights,
+            episodes,
+            on_episode=bar,
+            world=protocol.world,
+            families=families,
+            protocol=protocol,
+        )
     finally:
         bar.close()
     if args.action == "update":
@@ -119,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
                 rows = bl.with_rounding(rows, bl.rerun_under_kernels(args.protocol, controllers, not args.no_progress))
             except RuntimeError as exc:
                 raise common.CliError(str(exc)) from None
-        bl.write(path, rows, base, heights, episodes, tol, protocol.name)
+        bl.write(path, rows, base, heights, episodes, tol, protocol.name, families)
         print(bl.markdown(bl.compare(rows, rows, tol), tol))
         print(f"\nwrote {path}")
         return 0
