@@ -1,4 +1,4 @@
-"""The claims the README makes about the classical controllers and the floor, pinned (fast: seconds).
+"""The claims of README.md and docs/ about the classical controllers and the floor, pinned (fast: seconds).
 
 Each test here was checked against a mutation of the code it guards (a PID pitch
 gain of the wrong sign, an MPC whose pitch model is zeroed, a floor scaled by 0.9,

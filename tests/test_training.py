@@ -495,8 +495,8 @@ def test_shipped_policy_crosses_the_32cm_step() -> None:
 
 
 def test_shipped_policy_is_the_untrained_start_so_its_episode_is_the_pids() -> None:
-    # README: validation kept the untrained residual (the PID) on the shipped seed, so the shipped policy's
-    # rows equal the PID's. A learned policy shipped later fails this, and README must say what it gains.
+    # docs/training.md: validation kept the untrained residual (the PID) on the shipped seed, so the shipped policy's
+    # rows equal the PID's. A learned policy shipped later fails this, and docs/training.md must say what it gains.
     meta = json.loads(shipped_policy_path().with_suffix(".json").read_text())
     assert meta["timesteps"] == 1, meta["timesteps"]
     sac = evaluate("sac", Scenario(step_height=0.32), episodes=1).episodes[0].metrics

@@ -293,7 +293,7 @@ def _clean(x: Any) -> Any:
 def to_json_document(
     results: Sequence[ControllerResult], scenario: Scenario, floor_deg: float | None, protocol: Protocol | None = None
 ) -> dict[str, Any]:
-    """The JSON document (schema documented in README; NaN becomes null).
+    """The JSON document (schema documented in docs/cli.md; NaN becomes null).
 
     With a protocol that draws worlds, every episode carries its world's drawn values (``world``),
     recomputed from the protocol and the seed, so each number can be rerun on its own world.

@@ -1,5 +1,5 @@
 # Soft Actor-Critic from scratch on the field protocol: absolute link targets (the paper's action), no
-# residual, no demonstrations, the actor's usual random start. The route README reports as failed.
+# residual, no demonstrations, the actor's usual random start. The route docs/training.md reports as failed.
 algo:
   learning_rate: 0.001
   buffer_size: 200000

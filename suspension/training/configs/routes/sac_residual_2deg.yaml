@@ -1,4 +1,4 @@
-# A route README reports: the shipped configuration with a 2 deg residual, a smaller validation set
+# A route docs/training.md reports: the shipped configuration with a 2 deg residual, a smaller validation set
 # (6 worlds at 28 and 32 cm) and the untrained start not a candidate for the kept model.
 #   suspension-train --algo sac --config suspension/training/configs/routes/sac_residual_2deg.yaml \
 #       --seeds 0-4 --jobs 2 --out runs/sac_residual_2deg
