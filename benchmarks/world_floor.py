@@ -16,7 +16,7 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from suspension.evaluation.world_floor import solve
+from suspension.analysis.world_floor import solve
 from suspension.sim.kinematics import shipped_fivebar
 from suspension.task.protocol import load
 from suspension.task.scenario import Scenario

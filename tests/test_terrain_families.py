@@ -225,9 +225,9 @@ def test_a_closed_pipe_is_no_traceback():
 
 def test_a_square_steps_episodes_carry_the_step_floor_bit_for_bit():
     from suspension.analysis.floor import floor_deg
+    from suspension.analysis.world_floor import world_floor
     from suspension.controllers import make
     from suspension.evaluation.harness import run_episode
-    from suspension.evaluation.world_floor import world_floor
 
     ep = run_episode(make("passive"), Scenario(), 0)
     assert ep.metrics["floor_deg"] == floor_deg(Scenario())  # 14.61..., the tables' column

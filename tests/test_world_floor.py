@@ -1,4 +1,4 @@
-"""Every world's own floor (suspension.evaluation.world_floor): the step's value, flat ground, roll, a lower bound."""
+"""Every world's own floor (suspension.analysis.world_floor): the step's value, flat ground, roll, a lower bound."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 from numpy.typing import ArrayLike
 
 from suspension.analysis.floor import floor_deg
+from suspension.analysis.world_floor import WorldFloor, centre_curve, check_trace, solve, world_floor
 from suspension.controllers import make
 from suspension.evaluation.harness import run_episode
-from suspension.evaluation.world_floor import WorldFloor, centre_curve, check_trace, solve, world_floor
 from suspension.sim.scene import WHEEL_RADIUS, front_axle_x
 from suspension.sim.terrain import AsymmetricStepTerrain, StepTerrain
 from suspension.task.scenario import Scenario
@@ -183,7 +183,7 @@ def test_a_rover_that_leaves_the_tracks_is_not_held_to_their_floor() -> None:
     held to it they would break the bound. With the lateral limit they are left out and counted, and the
     samples still on the tracks keep the bound.
     """
-    from suspension.evaluation.world_floor import track_offset
+    from suspension.analysis.world_floor import track_offset
     from suspension.task.protocol import load
 
     world = load("terrain").world(Scenario(), 26)

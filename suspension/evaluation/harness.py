@@ -29,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from suspension.analysis.world_floor import world_floor
 from suspension.controllers import Controller, make
 from suspension.controllers.base import label
 from suspension.evaluation.metrics import TRACE_COLUMNS, aggregate, episode_metrics
-from suspension.evaluation.world_floor import world_floor
 from suspension.sim.terrain import StepTerrain
 from suspension.task import rules
 from suspension.task.loop import ClosedLoop, build_loop
@@ -89,7 +89,7 @@ def episode_floors(terrain: Any) -> tuple[float, float]:
 
     A square, sharp step across the path is the step floor of :func:`suspension.analysis.floor.floor_deg`
     (the tables' column, bit for bit; the general solver agrees to 1e-4 deg) with no roll (both sides alike);
-    every other terrain is :func:`~suspension.evaluation.world_floor.world_floor`'s.
+    every other terrain is :func:`~suspension.analysis.world_floor.world_floor`'s.
     """
     if isinstance(terrain, StepTerrain) and terrain.yaw_deg == 0.0 and terrain.edge_radius == 0.0:
         return step_floor(terrain.height), 0.0

@@ -143,7 +143,7 @@ METRICS = {
     "perc_profile_rms_err_cm": "terrain preview: RMS error of the per-side look-ahead heights against the map, "
     "over both sides' points and the approach's steps (as the distance's; without a face every step), cm",
     "floor_deg": "this world's quasi-static floor on peak |pitch|: the least peak any traversal keeping every "
-    "wheel on the terrain allows the five-bar (suspension.evaluation.world_floor), deg (NaN: not computed)",
+    "wheel on the terrain allows the five-bar (suspension.analysis.world_floor), deg (NaN: not computed)",
     "roll_floor_deg": "this world's quasi-static floor on peak |roll| with every wheel on the terrain, deg",
     "gap_to_floor_deg": "peak |pitch| minus this world's floor, deg (how far above the mechanism's bound; "
     "below 0 only by tyre compliance or a lifted wheel)",
@@ -240,7 +240,7 @@ def episode_metrics(
         cross_index: Trace index at which the rover crossed, or ``None``.
         outcome: How the episode ended (:data:`~suspension.task.rules.OUTCOMES`).
         failure: A failed episode's outcome with its detail (``stalled (rear wheels at the face)``).
-        floor_deg: The world's pitch floor, deg (:func:`~suspension.evaluation.world_floor.world_floor`;
+        floor_deg: The world's pitch floor, deg (:func:`~suspension.analysis.world_floor.world_floor`;
             NaN when the caller has none, e.g. a rover other than the five-bar).
         roll_floor_deg: The world's roll floor, deg.
     """

@@ -310,9 +310,9 @@ def world_profile(family: str, seed: int, step: float = 0.1) -> tuple[Any, Any, 
         step: Spacing of the printed chassis positions, m.
 
     Returns:
-        The world (a scenario), its :class:`~suspension.evaluation.world_floor.WorldFloor` and the lines.
+        The world (a scenario), its :class:`~suspension.analysis.world_floor.WorldFloor` and the lines.
     """
-    from suspension.evaluation.world_floor import world_floor
+    from suspension.analysis.world_floor import world_floor
     from suspension.sim.scene import front_axle_x
     from suspension.task.protocol import load
     from suspension.task.scenario import Scenario
