@@ -4,7 +4,7 @@ The slow companion of ``tests/test_world_floor.py`` (which runs five worlds): th
 20 worlds (yawed and rounded 32 cm steps with the field's friction, payload, run-up and servo scatter)
 and 20 more of the other kinds. For every episode it prints the least ``|pitch| - pitch(X)`` over the
 samples with all six wheels down and, where such a sample lies where the floor binds, the peak's margin
-over the floor (:func:`~suspension.analysis.world_floor.check_trace`). Exits non-zero when either lies
+over the floor (:func:`~suspension.analysis.floor_check.check_trace`). Exits non-zero when either lies
 more than ``--tol`` (the peak) or ``--point-tol`` (a sample) deg below.
 
 On rocks and rough ground the profile under a wheel changes within centimetres across the path, so there a
@@ -26,7 +26,8 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from suspension.analysis.world_floor import check_trace, world_floor
+from suspension.analysis.floor_check import check_trace
+from suspension.analysis.world_floor import world_floor
 from suspension.controllers import make
 from suspension.evaluation.harness import run_episode
 from suspension.task.protocol import load

@@ -10,7 +10,8 @@ import pytest
 from numpy.typing import ArrayLike
 
 from suspension.analysis.floor import floor_deg
-from suspension.analysis.world_floor import WorldFloor, centre_curve, check_trace, solve, world_floor
+from suspension.analysis.floor_check import check_trace
+from suspension.analysis.world_floor import WorldFloor, centre_curve, solve, world_floor
 from suspension.controllers import make
 from suspension.evaluation.harness import run_episode
 from suspension.sim.scene import WHEEL_RADIUS, front_axle_x
@@ -183,7 +184,7 @@ def test_a_rover_that_leaves_the_tracks_is_not_held_to_their_floor() -> None:
     held to it they would break the bound. With the lateral limit they are left out and counted, and the
     samples still on the tracks keep the bound.
     """
-    from suspension.analysis.world_floor import track_offset
+    from suspension.analysis.floor_check import track_offset
     from suspension.task.protocol import load
 
     world = load("terrain").world(Scenario(), 26)

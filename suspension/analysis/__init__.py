@@ -7,7 +7,10 @@
   may lift (static stability with a margin);
 * :mod:`~suspension.analysis.floor_phases`: the floor phase by phase of a
   climb, against an episode's trace;
-* :mod:`~suspension.analysis.floor_plots`: their figures.
+* :mod:`~suspension.analysis.floor_plots`: their figures;
+* :mod:`~suspension.analysis.world_floor`: the floor on peak pitch and roll over
+  any terrain, from its map alone (every episode's own world's floor);
+* :mod:`~suspension.analysis.floor_check`: a recorded trace against that floor.
 
 It reads the mechanism (:mod:`suspension.sim`) and nothing above it, so the
 controllers and the evaluation can both use it; ``suspension-eval floor`` prints it.
