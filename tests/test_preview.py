@@ -25,10 +25,10 @@ from suspension.task.preview import (
     PREVIEW_POINTS,
     PREVIEW_STEP,
     PREVIEW_X,
-    PreviewMapper,
     map_preview,
     track_half,
 )
+from suspension.task.preview_map import PreviewMapper
 from suspension.task.scenario import Scenario
 
 DT = Scenario().physics.control_dt
@@ -249,7 +249,7 @@ def test_a_hole_behind_a_seen_drop_edge_reads_the_lowest_wall_return() -> None:
     Without the edge (a step's riser returns scattered onto its own top by range noise) the gap keeps the
     step-or-ramp fill: the rule must not invent holes on steps.
     """
-    from suspension.task.preview import _fill
+    from suspension.task.preview_fill import _fill
 
     n = 12
     h = np.full((1, n), 0.2)  # a platform at 0.2 m ...

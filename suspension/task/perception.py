@@ -103,8 +103,9 @@ edges the terrain does not list as faces (the far end of the step's 12 m top).
 
 The presets' figures, and where each comes from, are in :mod:`suspension.task.sensors`.
 
-**Terrain preview** (``Observation.preview``, :mod:`suspension.task.preview`,
-which has its equations). Per side, the mean ground height over 0.1 m cells at
+**Terrain preview** (``Observation.preview``; its equations in
+:mod:`suspension.task.preview` and :mod:`suspension.task.preview_map`). Per
+side, the mean ground height over 0.1 m cells at
 28 look-ahead points, -0.7 to 2.0 m ahead of the chassis centre, relative to the
 chassis centre's height. ``ideal``: the map at the true pose. ``lidar`` and
 ``stereo``: each scan also takes, per side, the sensor's returns along that
@@ -141,7 +142,7 @@ A ditch's floor is hidden from a sensor 0.53 m up until the ray over its near
 edge drops the depth within the width: the sensor within ``0.53 w / d`` of the
 edge (1.1 m for this ditch, 0.6 m for a 36 cm ditch 30 cm deep). Until then the
 preview reads the far wall's lowest return as the floor (the highest floor the
-rays allow, :func:`suspension.task.preview._fill_holes`), which errs shallow by
+rays allow, :func:`suspension.task.preview_fill._fill_holes`), which errs shallow by
 the unseen depth: the ditch misses the 1 cm target because of what no ray has
 reached, not the map (the old level fill gave 4.0 cm here).
 
@@ -178,7 +179,7 @@ from suspension.task.faces import MAX_RISER_WIDTH as MAX_RISER_WIDTH
 from suspension.task.faces import MIN_LEVEL_POINTS as MIN_LEVEL_POINTS
 from suspension.task.faces import FaceDetection, find_faces
 from suspension.task.observation import NO_OBSTACLE_DISTANCE
-from suspension.task.preview import PreviewMapper
+from suspension.task.preview_map import PreviewMapper
 from suspension.task.sensors import PRESETS as PRESETS
 from suspension.task.sensors import SPECS as SPECS
 from suspension.task.sensors import PerceptionSpec, spec
@@ -267,7 +268,7 @@ class TerrainPerception:
         self.spec = preset if isinstance(preset, PerceptionSpec) else spec(preset)
         self._model_key: int | None = None
         self.preview_map = PreviewMapper()
-        """The terrain preview's per-side elevation map (:mod:`suspension.task.preview`), unused when exact."""
+        """The terrain preview's per-side elevation map (:mod:`suspension.task.preview_map`), unused when exact."""
         self.sense_preview = True
         """Whether scans feed the preview's map; ``False`` skips its rays and updates (the preview stays
         unknown, NaN) for a consumer that reads no preview: the face estimate and the physics are the same."""
