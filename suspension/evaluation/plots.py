@@ -155,7 +155,7 @@ def _controller_label(r: ControllerResult, metric: str, name: str, unit: str, fm
     return f"{head}, {name} {vals.mean():{fmt}} {unit} (range {vals.min():{fmt}} to {vals.max():{fmt}})"
 
 
-COINCIDENT_LS = (0, (5, 3))
+COINCIDENT_LS = palette.COINCIDENT_STYLES[0]
 """The mean line of a controller whose every episode draws the same curve as an earlier one's (dashed, so both
 colours show)."""
 

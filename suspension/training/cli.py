@@ -164,15 +164,25 @@ def _check_run_dir(raw: str) -> Path:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from suspension.training.plots import plot_compare
+    from suspension.training.plots import MIN_POINTS, episodes, plot_compare
 
     if all((Path(r) / "summary.json").is_file() for r in args.compare):
         return _compare_seeds(args)
     runs = [_check_run_dir(r) for r in args.compare]
     out = check_writable_dir(args.out if args.out is not None else "runs/figures")
+    short = [
+        (raw, n)
+        for raw, n in ((raw, episodes(run)) for raw, run in zip(args.compare, runs, strict=True))
+        if n < MIN_POINTS
+    ]
     path = plot_compare(runs, out)
     if path is None:
-        raise UsageError(f"--compare: no finished episode in {', '.join(args.compare)}: nothing to plot")
+        raise UsageError(
+            f"--compare: no run with {MIN_POINTS} finished episodes in {', '.join(args.compare)} "
+            "(a curve needs two points): nothing to plot"
+        )
+    for raw, n in short:
+        print(f"left out {raw}: {n} finished episode(s), a curve needs {MIN_POINTS}")
     print(f"wrote {path}")
     return 0
 
@@ -220,6 +230,8 @@ def _compare_seeds(args: argparse.Namespace) -> int:
     path = plot_seed_curves(groups, out / "learning_curves_algos.png")
     if path is not None:
         print(f"wrote {path}")
+    else:
+        print("not written: learning_curves_algos.png: no run has two periodic evaluations, a curve needs two")
     return 0
 
 

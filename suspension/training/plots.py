@@ -6,21 +6,31 @@
   so :func:`plot_compare` puts all four algorithms on one figure; each run is
   labelled by its algorithm and its directory's name, e.g. ``SAC (sac_scratch)``.
 
-A figure with nothing to draw (no finished episode; fewer than two loss rows,
-which a line plot shows as nothing) is not written: the functions return None
-and :func:`plot_run` says why.
+A figure with nothing to draw is not written (a line through one point shows
+as nothing): ``learning_curves.png`` needs a run with two finished episodes,
+``sac_training.png`` two loss rows, the seed bands two evaluations; the
+functions return None and :func:`plot_run` says why. Identical runs (SAC, TD3
+and DDPG runs that never left their shared warm-up draw the same curves) are
+drawn solid, dashed and dotted, each later one saying in the legend which run
+it coincides with (:func:`suspension.palette.coinciding`).
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from suspension import palette
+
 ROLLING = 20
 """Episodes in the rolling mean of the learning curves."""
+MIN_POINTS = 2
+"""Points a curve needs to show: a line through one point draws nothing."""
 
 
 def _read(path: Path) -> dict[str, list[str]]:
@@ -58,36 +68,63 @@ def _curves(run: Path) -> dict[str, list[str]]:
     return _read(run / "curves.csv") if (run / "curves.csv").is_file() else {}
 
 
+def episodes(run: Path) -> int:
+    """Finished episodes in a run's ``curves.csv`` (0: none, or no file)."""
+    return _points(_curves(run), "reward")
+
+
+def _same(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> bool:
+    return all(np.array_equal(u, v, equal_nan=True) for u, v in zip(a, b, strict=True))
+
+
+def _draw_coinciding(ax: Any, curves: list[tuple[np.ndarray, np.ndarray]], labels: list[str]) -> bool:
+    """One line per ``(x, y)``; a curve identical to an earlier one dashed or dotted, its label saying so.
+
+    Returns:
+        Whether any curve coincided with an earlier one.
+    """
+    twins = palette.coinciding(curves, _same)
+    for (x, y), label, (first, rank), color in zip(
+        curves, labels, twins, [f"C{k}" for k in range(len(curves))], strict=True
+    ):
+        note = "" if first is None else palette.coincident_note(labels[first], rank)
+        ax.plot(x, y, color=color, ls=palette.coincident_style(rank), label=label + note)
+    return any(first is not None for first, _ in twins)
+
+
 def plot_compare(runs: list[Path], out: Path) -> Path | None:
     """Mean episode reward and length against timesteps for several runs on shared axes.
 
+    A run with fewer than :data:`MIN_POINTS` finished episodes is left out (:func:`episodes` counts them);
+    runs whose curves are identical are all visible (solid, dashed, dotted; the legend says which coincide).
+
     Returns:
-        The figure's path, or None (nothing written) when no run has a finished episode.
+        The figure's path, or None (nothing written) when no run has two finished episodes.
     """
     data_of = {run: _curves(run) for run in runs}
-    if not any(data_of.values()):
+    drawn = [run for run in runs if _points(data_of[run], "reward") >= MIN_POINTS]
+    if not drawn:
         return None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    labels = [run_label(run) for run in runs]
+    labels = [run_label(run) for run in drawn]
     if len(set(labels)) < len(labels):
         # Two directories of the same name (runs/a/sac, runs/b/sac): the full path tells them apart.
-        labels = [f"{lab.split(' (')[0]} ({run})" for lab, run in zip(labels, runs, strict=True)]
+        labels = [f"{lab.split(' (')[0]} ({run})" for lab, run in zip(labels, drawn, strict=True)]
     fig, (ax_r, ax_l) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for run, label in zip(runs, labels, strict=True):
-        data = data_of[run]
-        if not data:
-            continue
-        t = _floats(data["timesteps"])
-        ax_r.plot(t, _rolling(_floats(data["reward"])), label=label)
-        ax_l.plot(t, _rolling(_floats(data["length"])), label=label)
+    t = [_floats(data_of[run]["timesteps"]) for run in drawn]
+    rewards = [(x, _rolling(_floats(data_of[run]["reward"]))) for x, run in zip(t, drawn, strict=True)]
+    lengths = [(x, _rolling(_floats(data_of[run]["length"]))) for x, run in zip(t, drawn, strict=True)]
+    _draw_coinciding(ax_r, rewards, labels)
+    if _draw_coinciding(ax_l, lengths, labels):
+        ax_l.legend(fontsize=8)  # its own legend: the lengths can coincide where the rewards do not
     ax_r.set_ylabel(f"episode reward (mean of {ROLLING})")
     ax_l.set_ylabel("episode length, steps")
     ax_l.set_xlabel("timesteps")
-    ax_r.legend()
+    ax_r.legend(fontsize=8)
     ax_r.grid(alpha=0.3)
     ax_l.grid(alpha=0.3)
     fig.suptitle("StepTraversal-v0 learning curves")
@@ -107,7 +144,7 @@ def plot_sac(run: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     data = _read(run / "losses.csv") if (run / "losses.csv").is_file() else {}
-    if _points(data, "actor_loss") < 2:
+    if _points(data, "actor_loss") < MIN_POINTS:
         return None
     t = _floats(data["timesteps"])
     fig, (ax_a, ax_e) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
@@ -143,7 +180,8 @@ def plot_run(run: Path, algo: str) -> tuple[list[Path], list[str]]:
     if p is not None:
         written.append(p)
     else:
-        skipped.append("learning_curves.png: curves.csv has no finished episode to draw")
+        n = episodes(run)
+        skipped.append(f"learning_curves.png: curves.csv has {n} finished episode(s), a curve needs {MIN_POINTS}")
     if algo == "sac":
         p = plot_sac(run)
         if p is not None:
@@ -151,7 +189,7 @@ def plot_run(run: Path, algo: str) -> tuple[list[Path], list[str]]:
         else:
             n = _points(_read(run / "losses.csv") if (run / "losses.csv").is_file() else {}, "actor_loss")
             skipped.append(
-                f"sac_training.png: losses.csv has {n} row(s) of actor loss, a curve needs 2 "
+                f"sac_training.png: losses.csv has {n} row(s) of actor loss, a curve needs {MIN_POINTS} "
                 "(SAC logs its losses periodically once it trains, past learning_starts)"
             )
     return written, skipped
@@ -175,17 +213,27 @@ def _validation(run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
 def plot_seed_curves(groups: dict[str, list[Path]] | list[Path], path: Path) -> Path | None:
     """Validation crossings and mean peak pitch against timesteps: median and range over seeds, a band per group.
 
+    A group whose runs have fewer than :data:`MIN_POINTS` evaluations is left out; identical groups are all
+    visible (solid, dashed, dotted; the legend says which coincide).
+
     Args:
         groups: Label -> the seed runs of one configuration (a list: one group labelled by its runs).
         path: The PNG to write.
 
     Returns:
-        ``path``, or None (nothing written) when no run has an evaluation.
+        ``path``, or None (nothing written) when no group has two evaluations.
     """
     if isinstance(groups, list):
         groups = {run_label(groups[0]).split(" (")[0] if groups else "": groups}
-    data = {label: [v for v in (_validation(r) for r in runs) if v is not None] for label, runs in groups.items()}
-    if not any(data.values()):
+    bands: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, int]] = {}
+    for label, runs in groups.items():
+        curves = [v for v in (_validation(r) for r in runs) if v is not None]
+        k = min((len(c[0]) for c in curves), default=0)
+        if k >= MIN_POINTS:  # one evaluation is a band of one point: nothing shows
+            n = np.array([c[1][:k] for c in curves])
+            p = np.array([c[2][:k] for c in curves])
+            bands[label] = (curves[0][0][:k], n, p, len(curves))
+    if not bands:
         return None
     import matplotlib
 
@@ -193,23 +241,22 @@ def plot_seed_curves(groups: dict[str, list[Path]] | list[Path], path: Path) -> 
     import matplotlib.pyplot as plt
 
     fig, (ax_n, ax_p) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for label, curves in data.items():
-        if not curves:
-            continue
-        k = min(len(c[0]) for c in curves)
-        t = curves[0][0][:k]
-        n = np.array([c[1][:k] for c in curves])
-        p = np.array([c[2][:k] for c in curves])
-        line = ax_n.plot(t, np.median(n, axis=0), label=f"{label} ({len(curves)} seeds)")[0]
-        ax_n.fill_between(t, n.min(axis=0), n.max(axis=0), color=line.get_color(), alpha=0.2)
-        with np.errstate(all="ignore"):
-            import warnings
-
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # a step where no seed crossed
-                med, lo, hi = np.nanmedian(p, axis=0), np.nanmin(p, axis=0), np.nanmax(p, axis=0)
-        ax_p.plot(t, med, color=line.get_color())
-        ax_p.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2)
+    labels = list(bands)
+    twins = palette.coinciding(
+        [bands[label][:3] for label in labels],
+        lambda a, b: all(np.array_equal(u, v, equal_nan=True) for u, v in zip(a, b, strict=True)),
+    )
+    for k, (label, (first, rank)) in enumerate(zip(labels, twins, strict=True)):
+        t, n, p, seeds = bands[label]
+        color, ls = f"C{k}", palette.coincident_style(rank)
+        note = "" if first is None else palette.coincident_note(labels[first], rank)
+        ax_n.plot(t, np.median(n, axis=0), color=color, ls=ls, label=f"{label} ({seeds} seeds){note}")
+        ax_n.fill_between(t, n.min(axis=0), n.max(axis=0), color=color, alpha=0.2)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a step where no seed crossed
+            med, lo, hi = np.nanmedian(p, axis=0), np.nanmin(p, axis=0), np.nanmax(p, axis=0)
+        ax_p.plot(t, med, color=color, ls=ls)
+        ax_p.fill_between(t, lo, hi, color=color, alpha=0.2)
     ax_n.set_ylabel("validation worlds crossed")
     ax_p.set_ylabel("mean peak pitch over crossings, deg")
     ax_p.set_xlabel("environment steps")

@@ -257,7 +257,8 @@ def run_seeds(
     (out / "summary.md").write_text(summary_markdown(summary) + "\n")
     from suspension.training.plots import plot_seed_curves
 
-    plot_seed_curves([out / f"seed_{s}" for s in seeds], out / "learning_curves_seeds.png")
+    if plot_seed_curves([out / f"seed_{s}" for s in seeds], out / "learning_curves_seeds.png") is None:
+        _say("not written: learning_curves_seeds.png: no seed has two periodic evaluations, a curve needs two")
     return summary
 
 
