@@ -226,6 +226,62 @@ def test_progress_bar_shows_best_only_once_a_model_is_kept() -> None:
     assert "best=477.5" in text.getvalue() and "1000/1000" in text.getvalue() and "inf" not in text.getvalue()
 
 
+def test_training_pace_leaves_the_evaluations_out() -> None:
+    from suspension.training.callbacks import TrainingPace
+
+    pace = TrainingPace()
+    pace.start(0.0)
+    pace.step(1, 0.01)
+    pace.evaluated(60.0)  # the first evaluation, at the first step: a minute with no step taken
+    pace.step(2, 60.02)
+    assert pace.rate is None and pace.remaining(1000) is None  # 0.02 s of training: no estimate yet
+    pace.step(200, 62.02)
+    assert pace.train_s == pytest.approx(2.02) and pace.rate == pytest.approx(200 / 2.02)
+    # 800 steps at 99 step/s, and two evaluations left at the first one's 60 s.
+    assert pace.remaining(1000) == pytest.approx(800 * 2.02 / 200)
+    assert pace.remaining(1000, 2) == pytest.approx(800 * 2.02 / 200 + 120.0)
+
+
+def test_progress_bar_labels_the_evaluation_and_estimates_from_training_steps() -> None:
+    import io
+    from types import SimpleNamespace
+
+    from suspension.training.callbacks import ProgressBar
+
+    now = [0.0]
+    evaluation = SimpleNamespace(best_score=None)
+    model = SimpleNamespace(num_timesteps=0)
+    text = io.StringIO()
+    schedule = SimpleNamespace(next_trigger=5000, n_steps=5000)  # the next evaluation past the run's end
+    bar = ProgressBar(
+        1000,
+        "sac training",
+        None,
+        evaluation,  # type: ignore[arg-type]
+        file=text,
+        schedule=schedule,  # type: ignore[arg-type]
+        clock=lambda: now[0],
+    )
+    bar.init_callback(model)  # type: ignore[arg-type]
+    bar.on_training_start({}, {})
+
+    def step(n: int, t: float) -> str:
+        now[0], model.num_timesteps = t, n
+        bar.on_step()
+        bar.bar.refresh()
+        return text.getvalue().split("\r")[-1]
+
+    step(1, 0.01)
+    bar.evaluation_started("evaluating 20 validation worlds")
+    assert "sac training [evaluating 20 validation worlds]" in text.getvalue().split("\r")[-1]
+    bar.evaluation_ended(60.0)
+    line = step(2, 60.02)
+    assert "[evaluating" not in line and "<?, ?step/s" in line, line  # no estimate from the evaluation's minute
+    line = step(200, 62.02)
+    assert "<00:08, 99.01step/s" in line, line  # 800 steps at 99 step/s: tqdm's 200 in 62 s said 4:08
+    bar.on_training_end()
+
+
 def test_sac_figure_is_written_only_with_data(tmp_path: Path) -> None:
     from suspension.training.plots import plot_sac
 

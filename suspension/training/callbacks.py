@@ -8,7 +8,9 @@ order in which they act on each step):
    ``actor_freeze_steps`` steps (off-policy only);
 2. :class:`CurveLogger`: one ``curves.csv`` row per finished episode;
 3. :class:`ProgressBar`: a tqdm bar on stderr whose total is the steps the
-   algorithm will actually run (:func:`planned_timesteps`);
+   algorithm will actually run (:func:`planned_timesteps`), labelled while an
+   evaluation runs, its remaining time estimated from training steps only
+   (:class:`TrainingPace`);
 4. :class:`EveryTimesteps` (``LOG_EVERY``) of :class:`LossLogger`: ``losses.csv``;
 5. :class:`EveryTimesteps` (``eval_freq``) of :class:`HarnessEval`: the periodic
    evaluation in the harness, ``evaluations.csv``, ``best_model.zip``;
@@ -263,6 +265,7 @@ class HarnessEval(_CsvCallback):
         score: Callable[[list[dict[str, Any]]], float],
         meta: dict[str, Any],
         freeze: ActorFreeze | None = None,
+        what: str = "evaluating",
     ) -> None:
         super().__init__(
             out / "evaluations.csv",
@@ -280,6 +283,13 @@ class HarnessEval(_CsvCallback):
         """Steps of the latest evaluation (None: none yet)."""
         self.frozen_evals = 0
         """Evaluations made while the actor was frozen (never kept)."""
+        self.what = what
+        """What an evaluation does, in words (the progress bar's label while one runs)."""
+        self._watchers: list[Any] = []
+
+    def watch(self, watcher: Any) -> None:
+        """Tell ``watcher`` of each evaluation: ``evaluation_started(what)``, then ``evaluation_ended(seconds)``."""
+        self._watchers.append(watcher)
 
     @property
     def evaluations(self) -> int:
@@ -289,7 +299,14 @@ class HarnessEval(_CsvCallback):
     def _on_step(self) -> bool:
         n = self.model.num_timesteps
         self.last_timesteps = n
-        rows = self.evaluate(self.model)
+        for w in self._watchers:
+            w.evaluation_started(self.what)
+        t0 = time.perf_counter()
+        try:
+            rows = self.evaluate(self.model)
+        finally:
+            for w in self._watchers:
+                w.evaluation_ended(time.perf_counter() - t0)
         score = self.score(rows)
         crossed = [r for r in rows if r["crossed"]]
         worst = max((r["peak_pitch_deg"] for r in crossed), default=float("nan"))
@@ -316,11 +333,82 @@ class HarnessEval(_CsvCallback):
         return True
 
 
+class TrainingPace:
+    """Steps per second of training alone and the evaluations' durations: the progress bar's remaining time.
+
+    tqdm's own rate counts every second since the start, the periodic evaluations' too: the first evaluation
+    (at the first step, 33 s with no step taken) made its first estimate 1:28:30 for a 35 s run. Here the
+    seconds spent evaluating are left out of the pace, an exponential moving average (like tqdm's) over
+    samples of at least ``min_seconds`` of training; the remaining time is the steps left at that pace plus the
+    evaluations left at their mean duration (:meth:`remaining`).
+
+    Args:
+        smoothing: Weight of the newest sample in the moving average (tqdm's default, 0.3).
+        min_seconds: Training seconds a sample spans at least (none before: no estimate).
+    """
+
+    def __init__(self, smoothing: float = 0.3, min_seconds: float = 1.0) -> None:
+        self.smoothing = smoothing
+        self.min_seconds = min_seconds
+        self.steps = 0
+        """Steps at the latest :meth:`step`."""
+        self.train_s = 0.0
+        """Seconds of training so far, evaluations left out."""
+        self.evaluations: list[float] = []
+        """Seconds of each evaluation so far."""
+        self.rate: float | None = None
+        """Steps per second of training (None: not a sample's worth of training yet)."""
+        self._last: float | None = None
+        self._evaluating = 0.0
+        self._mark = (0, 0.0)
+
+    def start(self, t: float) -> None:
+        """Training starts at time ``t`` (seconds, any clock the other calls use)."""
+        self._last = t
+
+    def evaluated(self, seconds: float) -> None:
+        """An evaluation took ``seconds`` since the latest :meth:`step` (left out of the training time)."""
+        self.evaluations.append(seconds)
+        self._evaluating += seconds
+
+    def step(self, n: int, t: float) -> None:
+        """``n`` steps done at time ``t``."""
+        if self._last is None:
+            self._last = t
+        self.train_s += max(0.0, t - self._last - self._evaluating)
+        self._last, self._evaluating, self.steps = t, 0.0, n
+        n0, s0 = self._mark
+        if self.train_s - s0 >= self.min_seconds and n > n0:
+            r = (n - n0) / (self.train_s - s0)
+            self.rate = r if self.rate is None else self.smoothing * r + (1.0 - self.smoothing) * self.rate
+            self._mark = (n, self.train_s)
+
+    def remaining(self, total: int, evaluations_left: int = 0) -> float | None:
+        """Seconds left: ``total - steps`` at :attr:`rate`, plus ``evaluations_left`` at their mean duration.
+
+        None before a rate is known. Before any evaluation was timed the evaluations left count nothing.
+        """
+        if self.rate is None:
+            return None
+        per_eval = sum(self.evaluations) / len(self.evaluations) if self.evaluations else 0.0
+        return max(0, total - self.steps) / self.rate + evaluations_left * per_eval
+
+
+def evaluations_left(schedule: EveryTimesteps | None, total: int) -> int:
+    """Evaluations still to run of ``schedule`` (an :class:`EveryTimesteps`) by step ``total``."""
+    if schedule is None or schedule.next_trigger > total:
+        return 0
+    return (total - schedule.next_trigger) // schedule.n_steps + 1
+
+
 class ProgressBar(BaseCallback):
     """A tqdm bar on stderr from 0 to the steps the algorithm will run, ending exactly there.
 
     Its postfix, refreshed every ``postfix_every`` steps, shows the recent crossing rate and,
-    once an evaluation kept a model, the best score.
+    once an evaluation kept a model, the best score. While an evaluation runs the bar says so
+    (``sac training [evaluating 20 validation worlds]``); its rate and remaining time are the
+    training's own (:class:`TrainingPace`), with the evaluations of ``schedule`` still to run
+    added at their mean duration.
     """
 
     def __init__(
@@ -332,6 +420,8 @@ class ProgressBar(BaseCallback):
         postfix_every: int = 500,
         file: IO[str] | None = None,
         disable: bool = False,
+        schedule: EveryTimesteps | None = None,
+        clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         super().__init__()
         self.total = total
@@ -342,23 +432,57 @@ class ProgressBar(BaseCallback):
         self.file = file
         self.disable = disable
         """No bar (a worker process of a several-seed run: the parent reports per seed)."""
+        self.schedule = schedule
+        """The periodic evaluation's trigger (None: no evaluation counted in the remaining time)."""
+        self.clock = clock
+        self.pace = TrainingPace()
         self.bar: Any = None
         self._next_postfix = postfix_every
+
+    def _format(self, d: dict[str, Any]) -> dict[str, Any]:
+        """The bar's format fields and two of its own: ``pace``, the training's rate, and ``left``, the time left."""
+        from tqdm import tqdm
+
+        left = self.pace.remaining(self.total, evaluations_left(self.schedule, self.total))
+        r = self.pace.rate
+        pace = "?step/s" if not r else f"{r:5.2f}step/s" if r >= 1 else f"{1 / r:5.2f}s/step"
+        return {**d, "pace": pace, "left": "?" if left is None else tqdm.format_interval(left)}
 
     def _on_training_start(self) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(
+        owner = self
+
+        class _Bar(tqdm):  # type: ignore[type-arg]
+            @property
+            def format_dict(self) -> dict[str, Any]:
+                return owner._format(dict(super().format_dict))
+
+        self.pace.start(self.clock())
+        self.bar = _Bar(
             total=self.total,
             desc=self.desc,
             unit="step",
             file=self.file or sys.stderr,
             mininterval=2.0,
             disable=self.disable,
+            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{left}, {pace}{postfix}]",
         )
+
+    def evaluation_started(self, what: str) -> None:
+        """Label the bar while an evaluation runs (shown at once)."""
+        if self.bar is not None:
+            self.bar.set_description(f"{self.desc} [{what}]", refresh=True)
+
+    def evaluation_ended(self, seconds: float) -> None:
+        """The evaluation took ``seconds``: out of the training's pace, into the evaluations' mean."""
+        self.pace.evaluated(seconds)
+        if self.bar is not None:
+            self.bar.set_description(self.desc, refresh=False)
 
     def _on_step(self) -> bool:
         n = self.num_timesteps
+        self.pace.step(n, self.clock())
         self.bar.update(n - self.bar.n)
         if n >= self._next_postfix:
             self._next_postfix += self.postfix_every

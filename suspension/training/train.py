@@ -249,13 +249,17 @@ def build_callbacks(
     t = cfg.train
     freeze = ActorFreeze(t.actor_freeze_steps) if algo != "ppo" and t.actor_freeze_steps > 0 else None
     curves = CurveLogger(out / "curves.csv")
+    worlds = len(t.eval_heights) * t.eval_episodes
     evaluation = HarnessEval(
         out,
         evaluate=lambda m: evaluate_model(m, cfg, t.eval_heights, t.eval_seed, t.eval_episodes),
         score=eval_score,
         meta=meta if meta is not None else {"config": config_dict(algo, cfg)},
         freeze=freeze,
+        what=f"evaluating {worlds} validation world{'' if worlds == 1 else 's'}",
     )
+    # With eval_at_start the first trigger is the first step: the policy before any update.
+    schedule = EveryTimesteps(t.eval_freq, evaluation, at_start=t.eval_at_start)
     bar = ProgressBar(
         planned_timesteps(model, t.timesteps),
         f"{algo} training",
@@ -263,14 +267,15 @@ def build_callbacks(
         evaluation,
         postfix_every=LOG_EVERY,
         disable=not progress,
+        schedule=schedule,
     )
+    evaluation.watch(bar)
     chain: list[Any] = [
         *([freeze] if freeze else []),
         curves,
         bar,
         EveryTimesteps(LOG_EVERY, LossLogger(out / "losses.csv")),
-        # With eval_at_start the first trigger is the first step: the policy before any update.
-        EveryTimesteps(t.eval_freq, evaluation, at_start=t.eval_at_start),
+        schedule,
     ]
     if demos is not None and t.bc_interleave:
         chain.append(InterleavedCloning(t.bc_interleave, cfg.algo.batch_size, demos, t.bc_decay_steps, freeze))
@@ -470,8 +475,11 @@ def _train(algo: str, cfg: Any, out: Path, argv: list[str] | None, progress: boo
             plan[0] += (
                 f" ({t.timesteps} requested, rounded up to whole rollouts of {per_env} steps x {t.n_envs} env(s))"
             )
+        first = "at the first step and " if t.eval_at_start else ""
         if t.eval_freq <= steps:
-            plan.append(f"evaluation every {t.eval_freq} steps")
+            plan.append(f"evaluation {first}every {t.eval_freq} steps")
+        elif t.eval_at_start:
+            plan.append(f"one periodic evaluation, at the first step (eval_freq {t.eval_freq} > {steps} steps)")
         else:
             plan.append(f"no periodic evaluation (eval_freq {t.eval_freq} > {steps} steps)")
         if t.actor_freeze_steps and algo != "ppo":
