@@ -1,11 +1,13 @@
 """Rendering the task: the env's ``rgb_array`` frames offscreen, and the interactive viewer under Xvfb."""
 
+import json
 import os
 import shutil
 import subprocess
 import sys
 import time
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -14,8 +16,6 @@ from suspension.envs import StepTraversalEnv
 
 def _gl_available() -> bool:
     try:
-        import mujoco
-
         from suspension.sim.rover import RoverSim
 
         r = mujoco.Renderer(RoverSim().model, 64, 64)
@@ -121,3 +121,40 @@ def test_closing_the_viewer_waits_for_its_render_thread():
         xvfb.wait()
     assert proc.returncode == 0, proc.stderr
     assert "alive after close: 0" in proc.stdout
+
+
+def test_the_view_camera_tracks_the_chassis_as_it_drives_off():
+    """Before: the viewer's free camera kept looking at the origin (after 14 s only the floor was in view)."""
+    xvfb, display = _xvfb()
+    code = (
+        "import json, time\n"
+        "import suspension.sim.viewer as sv\n"
+        "from suspension.evaluation.cli import main\n"
+        "seen = {}\n"
+        "close = sv.close_viewer\n"
+        "def spy(handle, timeout=10.0):\n"
+        "    time.sleep(0.5)  # the render thread moves a tracking camera's look-at point, filtered, each frame\n"
+        "    with handle.lock():\n"
+        "        body = handle.m.body('chassis').id\n"
+        "        seen.update(type=int(handle.cam.type), track=int(handle.cam.trackbodyid), body=int(body),\n"
+        "                    lookat_x=float(handle.cam.lookat[0]), chassis_x=float(handle.d.xpos[body][0]))\n"
+        "    return close(handle, timeout)\n"
+        "sv.close_viewer = spy\n"
+        "code = main(['view', '--controller', 'passive', '--step-height', '0.1', '--realtime', '20',\n"
+        "             '--max-seconds', '90', '--exit-at-end'])\n"
+        "print('SEEN', json.dumps(seen))\n"
+        "raise SystemExit(code)\n"
+    )
+    try:
+        env = {**os.environ, "DISPLAY": display, "MUJOCO_GL": "glfw"}
+        proc = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=False
+        )
+    finally:
+        xvfb.terminate()
+        xvfb.wait()
+    assert proc.returncode == 0, proc.stderr
+    seen = json.loads(proc.stdout.split("SEEN ", 1)[1])
+    assert seen["type"] == int(mujoco.mjtCamera.mjCAMERA_TRACKING) and seen["track"] == seen["body"], seen
+    assert seen["chassis_x"] > 2.0, seen  # the rover drove well away from where a free camera looks (x = 0)
+    assert abs(seen["lookat_x"] - seen["chassis_x"]) < 0.3, seen  # the rover's centre of mass, by the chassis

@@ -421,7 +421,10 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self._viewer is None:
             import mujoco.viewer
 
+            from suspension.sim.viewer import follow
+
             self._viewer = mujoco.viewer.launch_passive(sim.model, sim.data, show_left_ui=False, show_right_ui=False)
+            follow(self._viewer, sim.model)
         if self._viewer.is_running():
             self._viewer.sync()
         return None

@@ -8,6 +8,11 @@ process that then exits (or frees the model and data) races the thread, and
 the interpreter's shutdown (GLFW's ``atexit`` terminate, the daemon thread
 stopped mid-call) segfaulted one ``view`` in about ten on a loaded machine.
 :func:`close_viewer` joins the thread itself.
+
+The viewer's camera starts free, looking at the world's origin: a rover driving
+off at 0.6 m/s leaves the picture in seconds (after 14 s only the floor is in
+view). :func:`follow` makes it a tracking camera on the chassis, seen from the
+side like the scene's ``side`` camera; dragging still turns and zooms it.
 """
 
 from __future__ import annotations
@@ -22,6 +27,36 @@ VIEWER_THREAD = "_launch_internal"
 def viewer_threads() -> list[threading.Thread]:
     """The live threads running MuJoCo's passive viewer."""
     return [t for t in threading.enumerate() if VIEWER_THREAD in t.name and t is not threading.current_thread()]
+
+
+FOLLOW_BODY = "chassis"
+"""The body the viewer's camera tracks."""
+FOLLOW_VIEW = {"distance": 3.0, "azimuth": 90.0, "elevation": -12.0}
+"""The tracking camera's start: 3 m off, from the rover's right (-y) side, 12 deg above (the ``side`` camera's
+view, scene.xml)."""
+
+
+def follow(handle: Any, model: Any, body: str = FOLLOW_BODY) -> int:
+    """Make a passive viewer's camera track ``body``: ``mjCAMERA_TRACKING`` on it, from :data:`FOLLOW_VIEW`.
+
+    Args:
+        handle: The ``mujoco.viewer.Handle`` that ``launch_passive`` returned.
+        model: The model it draws.
+        body: The body to follow.
+
+    Returns:
+        The tracked body's id.
+    """
+    import mujoco
+
+    body_id = int(model.body(body).id)
+    with handle.lock():  # the render thread reads the camera
+        handle.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        handle.cam.trackbodyid = body_id
+        handle.cam.fixedcamid = -1
+        for name, value in FOLLOW_VIEW.items():
+            setattr(handle.cam, name, value)
+    return body_id
 
 
 def close_viewer(handle: Any, timeout: float = 10.0) -> bool:

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``view`` subcommand (needs a display)."""
     import mujoco.viewer
 
-    from suspension.sim.viewer import close_viewer
+    from suspension.sim.viewer import close_viewer, follow
     from suspension.task import rules
     from suspension.task.loop import build_loop
 
@@ -97,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     outcome = ""
     peak = 0.0
     with mujoco.viewer.launch_passive(sim.model, sim.data) as viewer:
+        follow(viewer, sim.model)  # the camera stays on the chassis as it drives off
         while viewer.is_running():
             wall = time.perf_counter() - start
             if args.max_seconds is not None and wall >= args.max_seconds:
