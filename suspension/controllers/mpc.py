@@ -49,7 +49,7 @@ minimiser ``u* = -H^-1 g`` (so it pulls towards what the stage asks for, not
 towards zero), ``P`` the solution of the unconstrained problem
 ``x_{k+1} = x_k + v_k`` (state the link angles, input their change), so with no
 preview and no active constraint the first move equals the LQR law
-``u_1 - u_0 = -K u_0`` (``tests/test_mpc.py`` checks this against
+``u_1 - u_0 = -K u_0`` (``tests/test_classical.py::test_unconstrained_mpc_without_preview_is_lqr`` checks this against
 ``control.dlqr``). The Hessian is block tridiagonal (4x4 blocks): OSQP gets it
 sparse, is set up once, and each step only its values (``Px``, ``Ax``) and
 vectors are updated and the shifted solution warm-starts it, under an
