@@ -1,6 +1,7 @@
 # PID settings, written by
 #   python -m suspension.training.tuning pid --protocol field --budget 93 --seed 0 --start suspension/controllers/configs/pid_paper.yaml --prune --span 0.1 --heights 0.32 0.29 0.26 --train-seeds 1000 1001 1002 1003 1004 1005 1006 1007
-# optuna study runs/tuning/pid_field_study.db
+# optuna study runs/tuning/pid_field_study.db (93 trials in all, the --budget above: trials stored count towards it;
+#   --budget 150 was the paper-protocol search's, behind pid_paper.yaml)
 # training cost 20.631, peak pitch 14.61, 14.68, 14.62, 14.61, 14.62, 14.71, 14.64, 14.66, 13.22, 13.11, 13.33, 13.24, 13.10, 13.24, 13.16, 13.33, 12.01, 11.83, 12.12, 12.01, 11.78, 11.98, 11.86, 12.10 deg, failures 0
 # rescored after the anti-windup fix for negative gain knots (the search ran before it): training cost 20.635,
 #   failures 0 (pid_paper.yaml, the first trial: 20.957)
