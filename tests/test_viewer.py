@@ -61,35 +61,20 @@ def _xvfb():
     return proc, display
 
 
-def test_view_opens_the_viewer_and_runs_the_closed_loop_in_real_time():
+def _under_xvfb(argv, timeout):
+    """Run ``argv`` on a virtual display of its own (or skip), with MuJoCo's GLFW backend."""
     xvfb, display = _xvfb()
     try:
         env = {**os.environ, "DISPLAY": display, "MUJOCO_GL": "glfw"}
-        proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "suspension.evaluation.cli",
-                "view",
-                "--controller",
-                "passive",
-                "--step-height",
-                "0.1",
-                "--realtime",
-                "50",
-                "--max-seconds",
-                "90",
-                "--exit-at-end",
-            ],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=120,
-            check=False,
-        )
+        return subprocess.run(argv, env=env, capture_output=True, text=True, timeout=timeout, check=False)
     finally:
         xvfb.terminate()
         xvfb.wait()
+
+
+def test_view_opens_the_viewer_and_runs_the_closed_loop_in_real_time():
+    view = ["view", "--controller", "passive", "--step-height", "0.1", "--realtime", "50", "--max-seconds", "90"]
+    proc = _under_xvfb([sys.executable, "-m", "suspension.evaluation.cli", *view, "--exit-at-end"], 120)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
     # The closed loop ran in the viewer until the 0.1 m step was crossed, and the episode's end was reported
@@ -99,7 +84,6 @@ def test_view_opens_the_viewer_and_runs_the_closed_loop_in_real_time():
 
 def test_closing_the_viewer_waits_for_its_render_thread():
     """``is_running()`` turns false when the exit is requested; the render thread ends later (the view segfault)."""
-    xvfb, display = _xvfb()
     code = (
         "import mujoco, mujoco.viewer, threading\n"
         "from suspension.sim.rover import RoverSim\n"
@@ -111,21 +95,13 @@ def test_closing_the_viewer_waits_for_its_render_thread():
         "assert close_viewer(v)\n"
         "print('alive after close:', len(viewer_threads()))\n"
     )
-    try:
-        env = {**os.environ, "DISPLAY": display, "MUJOCO_GL": "glfw"}
-        proc = subprocess.run(
-            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=False
-        )
-    finally:
-        xvfb.terminate()
-        xvfb.wait()
+    proc = _under_xvfb([sys.executable, "-c", code], 60)
     assert proc.returncode == 0, proc.stderr
     assert "alive after close: 0" in proc.stdout
 
 
 def test_the_view_camera_tracks_the_chassis_as_it_drives_off():
     """Before: the viewer's free camera kept looking at the origin (after 14 s only the floor was in view)."""
-    xvfb, display = _xvfb()
     code = (
         "import json, time\n"
         "import suspension.sim.viewer as sv\n"
@@ -145,14 +121,7 @@ def test_the_view_camera_tracks_the_chassis_as_it_drives_off():
         "print('SEEN', json.dumps(seen))\n"
         "raise SystemExit(code)\n"
     )
-    try:
-        env = {**os.environ, "DISPLAY": display, "MUJOCO_GL": "glfw"}
-        proc = subprocess.run(
-            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=False
-        )
-    finally:
-        xvfb.terminate()
-        xvfb.wait()
+    proc = _under_xvfb([sys.executable, "-c", code], 120)
     assert proc.returncode == 0, proc.stderr
     seen = json.loads(proc.stdout.split("SEEN ", 1)[1])
     assert seen["type"] == int(mujoco.mjtCamera.mjCAMERA_TRACKING) and seen["track"] == seen["body"], seen
