@@ -1,61 +1,20 @@
 """Linearised MPC on chassis pitch and roll with a terrain preview, solved as a sparse QP.
 
-Quasi-static model. With link angles ``u`` (paper order ``[rl, rr, fl, fr]``)
-the five-bar kinematics (:class:`~suspension.sim.kinematics.FiveBar`) place the
-six wheel centres at chassis-frame heights ``zl(u)`` and fore-aft positions
-``x_i``; wheel ``i`` sits at lateral ``y_i``. A chassis at height ``Z``, pitch
-``theta`` (nose up) and roll ``phi`` (left up) puts wheel ``i`` at world height
-``Z + theta x_i + phi y_i + zl_i(u)``; asking every wheel to be on its
-(planned) surface ``lambda_i`` gives, in the least-squares sense,
+Three modules, each with the equations it implements in its docstring:
+:mod:`suspension.controllers.mpc_model`, the quasi-static kinematic model, the
+preview's planned wheel heights and the linearisation about the previous plan
+(CasADi's exact Jacobians, the stage function compiled once per process);
+:mod:`suspension.controllers.mpc_qp`, the QP over the horizon (cost,
+constraints, the Riccati terminal weight; OSQP set up once, or any qpsolvers
+backend); and this one, the settings, the controller (each step: the fault
+monitor, the stages about the shifted previous plan, the reference, the solve,
+the first move projected onto the hard limits) and its factories.
 
-    [Z, theta, phi]^T = M (lambda - zl(u)),   M = pinv([1, x_i, y_i]),
-    e = (I - [1, x, y] M)(lambda - zl(u))     (what no chassis pose can absorb:
-                                               wheels off their surfaces).
-
-Preview. Wheel ``i`` is ``xi_i(k) = x_i - d + v k dt`` past the next face at
-step ``k`` (``d`` the observed distance, ``v`` the commanded speed). Its
-planned centre height ``lambda(xi)`` rises smoothly from ``r`` to ``h + r``
-over ``[-r - ramp_length, ramp_end]``: a wheel is asked to be lifted *before*
-it meets the face, so it arrives above the corner and rolls over it (a rigid
-rover whose links are held stalls with its middle wheel under the corner).
-
-Linearisation (one real-time SQP iteration per control step). About the
-previous plan shifted by one step, ``u_lin,k``, with ``G_k`` the exact Jacobian
-of the five-bar (CasADi's automatic differentiation of
-:func:`~suspension.sim.kinematics.casadi_pose`, the whole stage model mapped over
-the horizon with ``Function.map`` and JIT-compiled with the system C compiler,
-evaluated into numpy buffers without copies):
-``zl(u_k) ~ zl(u_lin,k) + G_k (u_k - u_lin,k)``, so
-
-    theta_k = b_theta + M_theta,k (r_k - G_k u_k),   r_k = lambda_k - zl(u_lin,k) + G_k u_lin,k,
-
-and likewise ``phi_k`` and ``e_k``; ``b`` is the measured minus the modelled
-attitude now (offset-free feedback through the estimate).
-
-QP over ``U = (u_1 .. u_N)``:
-
-    min  sum_k  q_p theta_k^2 + q_r phi_k^2 + q_c |e_k|^2 + r_u |u_k - u_ref,k|^2 + r_d |u_k - u_{k-1}|^2
-    s.t. |u_k| <= 37 deg,   |u_k - u_{k-1}| <= rate_limit dt,
-         bd_min + m <= |BD|(u_lin,k) + grad |BD| (u_k - u_lin,k) <= bd_max - m   (each side),
-
-with ``u_0`` the last command and ``u_ref`` (``reference: plan``, the default) the
-MPC's own quasi-static posture plan (:mod:`suspension.sim.posture`: the smoothest
-poses along the climb whose pitch stays within the floor, from the floor's own
-search) at each stage's planned climb progress ``s = sum_i (lambda_i - r) / h``;
-or the rest pose; or (``reference: schedule``) the PID's pose schedule. With
-``terminal: dare`` the last stage's cost ``u'Hu + 2g'u`` is replaced by the
-Riccati cost-to-go ``(u_N - u*)' P (u_N - u*)`` centred on that stage's own
-minimiser ``u* = -H^-1 g`` (so it pulls towards what the stage asks for, not
-towards zero), ``P`` the solution of the unconstrained problem
-``x_{k+1} = x_k + v_k`` (state the link angles, input their change), so with no
-preview and no active constraint the first move equals the LQR law
-``u_1 - u_0 = -K u_0`` (``tests/test_mpc.py`` checks this against
-``control.dlqr``). The Hessian is block tridiagonal (4x4 blocks): OSQP gets it
-sparse, is set up once, and each step only its values (``Px``, ``Ax``) and
-vectors are updated and the shifted solution warm-starts it, under an
-iteration cap (``time_limit`` is 0, no wall-clock cap, by default: reruns are
-bit for bit). Any solver that qpsolvers offers can be
-selected by name instead.
+Reference. The QP's effort term pulls towards ``u_ref``: with ``reference: plan``
+(the default) the MPC's own quasi-static posture plan (:mod:`suspension.sim.posture`:
+the smoothest poses along the climb whose pitch stays within the floor, from the
+floor's own search) at each stage's planned climb progress ``s = sum_i (lambda_i - r) / h``;
+or the rest pose; or (``reference: schedule``) the PID's pose schedule.
 
 Faults (:mod:`suspension.controllers.monitor`). The MPC watches its links'
 tracking and the IMU's health. A link found stuck is held at the angle
@@ -72,21 +31,18 @@ plan; a non-finite command is never returned.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import os
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
-from numpy.typing import NDArray
 
 from suspension.controllers.monitor import FaultMonitor, MonitorSettings
+from suspension.controllers.mpc_model import _SIDES, STAGE_ROWS, KinematicModel, Stages, _view, planned_height
+from suspension.controllers.mpc_qp import QP, lqr_terminal
 from suspension.settings import check_choice, check_range, load_yaml
-from suspension.sim.kinematics import LINK_LIMIT, FiveBar, casadi_pose, shipped_fivebar, shipped_track_half
+from suspension.sim.kinematics import LINK_LIMIT
 from suspension.sim.posture import shipped_posture_plan
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
@@ -98,8 +54,9 @@ QP_SOLVERS = ("osqp", "clarabel", "daqp", "quadprog", "proxqp", "piqp", "highs",
 """Solver names accepted: ``osqp`` is OSQP's own API, the rest go through qpsolvers."""
 TERMINALS = ("dare", "none")
 REFERENCES = ("plan", "rest", "schedule")
-_SIDES = (("left", 2, 0), ("right", 3, 1))  # side, index of its front link, of its rear link
 _PARTNER = {0: 2, 2: 0, 1: 3, 3: 1}  # the other link of each link's five-bar
+PLAN_HEIGHT_STEP_MM = 5
+"""Grid of step heights, mm, the posture plans are built on (the paper's 320 mm lies on it)."""
 
 
 @dataclass(frozen=True)
@@ -174,457 +131,6 @@ class MPCSettings:
     def load(cls, path: str | Path = DEFAULT_CONFIG) -> MPCSettings:
         """Load settings from YAML (unknown keys are errors)."""
         return load_yaml(cls, path)
-
-
-@dataclass
-class Stages:
-    """The linear model over the horizon: every stage's affine maps from ``u_k``.
-
-    ``value = a + J @ u_k`` for pitch, roll and the six contact residuals; the
-    reach rows bound ``reach_J @ u_k`` between ``reach_lo`` and ``reach_hi``.
-    """
-
-    a_pitch: Array
-    """(N,) rad."""
-    J_pitch: Array
-    """(N, 4) rad/rad."""
-    a_roll: Array
-    """(N,) rad."""
-    J_roll: Array
-    """(N, 4)."""
-    a_contact: Array
-    """(N, 6) m."""
-    J_contact: Array
-    """(N, 6, 4) m/rad."""
-    reach_J: Array
-    """(N, 2, 4) m/rad, one row per side."""
-    reach_lo: Array
-    """(N, 2) m."""
-    reach_hi: Array
-    """(N, 2) m."""
-
-
-def planned_height(xi: Array, height: float, *, ramp_length: float, ramp_end: float, r: float = WHEEL_RADIUS) -> Array:
-    """Planned wheel-centre height above the ground before the face, m.
-
-    Args:
-        xi: Wheel centre's x past the face, m (negative: before it).
-        height: Height change across the face, m (negative: a drop).
-        ramp_length: Lift starts this far before the wheel meets the face, m.
-        ramp_end: Lift is complete this far past the face, m.
-        r: Wheel radius, m.
-    """
-    if height >= 0.0:
-        x0, x1 = -r - ramp_length, ramp_end
-    else:  # a drop: the wheel follows the edge down once past it
-        x0, x1 = 0.0, r
-    s = np.clip((np.asarray(xi, float) - x0) / max(x1 - x0, 1e-9), 0.0, 1.0)
-    return np.asarray(r + height * s * s * (3.0 - 2.0 * s))
-
-
-class KinematicModel:
-    """Wheel positions of both sides and their sensitivities to the four link angles."""
-
-    def __init__(self, fivebar: FiveBar | None = None, track_half: float | None = None) -> None:
-        """Build the model.
-
-        Args:
-            fivebar: One side's five-bar (both sides are alike; default: the shipped rover).
-            track_half: Lateral offset of the wheel centres, m (default: read from the model).
-        """
-        self.fivebar = fivebar or shipped_fivebar()
-        if track_half is None:
-            track_half = shipped_track_half()
-        self.y = np.array([track_half] * 3 + [-track_half] * 3)
-        self._wheels_eval: Any = None
-
-    def wheels(self, u: Array) -> tuple[Array, Array]:
-        """Chassis-frame wheel ``x`` and ``z`` for link angles ``u`` (..., 4): each (..., 6)."""
-        u = np.asarray(u, float)
-        xs, zs = [], []
-        for _, f, r in _SIDES:
-            w = self.fivebar.pose(u[..., f], u[..., r]).wheels  # (..., 3, 2)
-            xs.append(w[..., 0])
-            zs.append(w[..., 1])
-        return np.concatenate(xs, axis=-1), np.concatenate(zs, axis=-1)
-
-    def ls_maps(self, x: Array) -> tuple[Array, Array]:
-        """Least-squares pose map ``M`` (N, 3, 6) and residual map ``E`` (N, 6, 6) for wheel x (N, 6)."""
-        x = np.atleast_2d(x)
-        A = np.stack([np.ones_like(x), x, np.broadcast_to(self.y, x.shape)], axis=-1)  # (N, 6, 3)
-        M = np.linalg.pinv(A)
-        E = np.eye(6)[None] - A @ M
-        return M, E
-
-    def attitude(self, u: Array, lam: Array) -> tuple[float, float]:
-        """Quasi-static (pitch, roll) for link angles ``u`` (4,) on planned heights ``lam`` (6,)."""
-        x, z = self.wheels(np.asarray(u, float))
-        M, _ = self.ls_maps(x[None])
-        pose = M[0] @ (np.asarray(lam, float) - z)
-        return float(pose[1]), float(pose[2])
-
-    def wheels_now(self, u: Array) -> tuple[Array, Array]:
-        """:meth:`wheels` for one pose (4,), through a compiled CasADi function (a few us instead of ~0.3 ms)."""
-        if self._wheels_eval is None:
-            import casadi as ca
-
-            sym = ca.SX.sym("u", 4)
-            xs, zs = [], []
-            for _, f, r in _SIDES:
-                w, _ = casadi_pose(self.fivebar, sym[f], sym[r])
-                xs.append(w[:, 0])
-                zs.append(w[:, 1])
-            fn: Any = _compiled(ca.Function("mpc_wheels", [sym], [ca.densify(ca.vertcat(*xs, *zs))]))
-            self._wheels_in, self._wheels_out = np.zeros(4), np.zeros(12)
-            buf, ev = fn.buffer()
-            buf.set_arg(0, _view(self._wheels_in))
-            buf.set_res(0, _view(self._wheels_out))
-            self._wheels_eval = (fn, buf, ev)
-        self._wheels_in[:] = u
-        self._wheels_eval[2]()
-        return self._wheels_out[:6].copy(), self._wheels_out[6:].copy()
-
-    def stage_function(self, horizon: int) -> Any:
-        """The linear model of one stage as a CasADi function, mapped over ``horizon`` stages (built once).
-
-        Inputs: ``U`` (4, N) link angles to linearise about; ``Par`` (11, N) per stage
-        ``[cos pitch, -d + v dt k, shift_1..6, h, x0, x1]`` (the preview of the module
-        docstring: wheel ``i`` at ``xi = x_i cos(pitch) - d + v dt k + shift_i`` past the
-        face, its planned height a smoothstep from ``r`` to ``r + h`` over ``[x0, x1]``).
-        Output (:data:`STAGE_ROWS`, N): per stage ``a_pitch, J_pitch (4), a_roll,
-        J_roll (4), a_contact (6), J_contact (6x4, row-major), reach_J (2x4, row-major),
-        reach offset (2), lambda (6)``. The Jacobians ``dz/du`` and ``d|BD|/du`` are
-        CasADi's automatic derivatives of :func:`~suspension.sim.kinematics.casadi_pose`.
-        """
-        key = (self.fivebar.geometry, self.fivebar.min_knee, tuple(self.y.tolist()), horizon)
-        fn = _STAGE_FUNCTIONS.get(key)
-        if fn is None:
-            fn = _build_stage_function(self, horizon)
-            _STAGE_FUNCTIONS[key] = fn
-        return fn
-
-    def bd(self, u: Array) -> Array:
-        """|BD| of each side (N, 2) for link angles (N, 4)."""
-        u = np.atleast_2d(np.asarray(u, float))
-        out = np.empty((u.shape[0], 2))
-        for j, (_, f, r) in enumerate(_SIDES):
-            p = self.fivebar.pose(u[:, f], u[:, r])
-            out[:, j] = np.linalg.norm(p.D - p.B, axis=-1)
-        return out
-
-
-STAGE_ROWS = 56
-"""Rows of the stage function's output (see :meth:`KinematicModel.stage_function`)."""
-_STAGE_FUNCTIONS: dict[tuple[Any, ...], Any] = {}
-"""Compiled stage functions by geometry and horizon (each compiled once per process)."""
-
-
-def _build_stage_function(model: KinematicModel, horizon: int) -> Any:
-    import casadi as ca
-
-    u = ca.SX.sym("u", 4)
-    par = ca.SX.sym("par", 11)
-    xs, zs, bds = [], [], []
-    for _, f, r in _SIDES:
-        wheels, d = casadi_pose(model.fivebar, u[f], u[r])
-        xs.append(wheels[:, 0])
-        zs.append(wheels[:, 1])
-        bds.append(d)
-    x, z, bd = ca.vertcat(*xs), ca.vertcat(*zs), ca.vertcat(*bds)
-    G = ca.jacobian(z, u)  # (6, 4), exact
-    gb = ca.jacobian(bd, u)  # (2, 4)
-    xi = x * par[0] + par[1] + par[2:8]
-    h, x0, x1 = par[8], par[9], par[10]
-    sfrac = ca.fmin(ca.fmax((xi - x0) / (x1 - x0), 0.0), 1.0)
-    lam = WHEEL_RADIUS + h * sfrac * sfrac * (3.0 - 2.0 * sfrac)
-    A = ca.horzcat(ca.DM.ones(6), x, ca.DM(model.y.tolist()))
-    M = ca.solve(A.T @ A, A.T)  # pinv of a full-column-rank (6, 3)
-    E = ca.DM.eye(6) - A @ M
-    res = lam - z + G @ u
-    Mr, MG = M @ res, M @ G
-    out = ca.vertcat(
-        Mr[1], -MG[1, :].T, Mr[2], -MG[2, :].T, E @ res, ca.vec((-E @ G).T), ca.vec(gb.T), bd - gb @ u, lam
-    )
-    # Dense: the buffer interface writes nonzeros only (left wheels do not depend on right links).
-    stage = ca.Function("mpc_stage", [u, par], [ca.densify(out)])
-    return _compiled(stage.map(f"mpc_stages_{horizon}", "serial", horizon, [], []))
-
-
-def _view(a: Array) -> Any:
-    """A C-contiguous float64 array as the memoryview CasADi's buffer interface reads and writes in place."""
-    if not (a.flags.c_contiguous and a.dtype == np.float64):
-        raise ValueError("CasADi buffers need C-contiguous float64 arrays")
-    return memoryview(a)  # type: ignore[arg-type]
-
-
-def _compiled(fn: Any) -> Any:
-    """``fn`` generated as C, compiled with the system C compiler into a private directory, loaded back.
-
-    Five times faster than CasADi's virtual machine here. Without a compiler (or with
-    ``SUSPENSION_CASADI_JIT=0``) ``fn`` itself is returned: the same numbers, slower.
-    """
-    import shutil
-    import subprocess
-
-    import casadi as ca
-
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if os.environ.get("SUSPENSION_CASADI_JIT", "1") == "0" or cc is None:
-        return fn
-    tmp = Path(_build_dir())
-    name = fn.name()
-    src = f"{name}.c"
-    gen = ca.CodeGenerator(src)
-    gen.add(fn)
-    gen.generate(str(tmp) + os.sep)  # the prefix: written straight into the private directory
-    lib = tmp / f"{name}.so"
-    subprocess.run([cc, "-O2", "-fPIC", "-shared", str(tmp / src), "-o", str(lib)], check=True, capture_output=True)
-    return ca.external(name, str(lib))
-
-
-PLAN_HEIGHT_STEP_MM = 5
-"""Grid of step heights, mm, the posture plans are built on (the paper's 320 mm lies on it)."""
-
-
-@functools.cache
-def _build_dir() -> str:
-    import atexit
-    import shutil
-    import tempfile
-
-    tmp = tempfile.mkdtemp(prefix="suspension-casadi-")
-    atexit.register(shutil.rmtree, tmp, True)
-    return tmp
-
-
-class QP:
-    """The MPC's QP with a fixed sparsity pattern; OSQP set up once or a qpsolvers solver per call."""
-
-    def __init__(self, settings: MPCSettings) -> None:
-        if settings.dt is None:
-            raise ValueError("the QP needs the model step: bind MPCSettings.dt to the control period first")
-        self.s = settings
-        self.dt: float = settings.dt
-        N = self.N = settings.horizon
-        n = self.n = 4 * N
-        # P: upper triangle of each 4x4 diagonal block + the -r_d coupling between consecutive stages.
-        rows, cols = [], []
-        for k in range(N):
-            for i in range(4):
-                for j in range(i, 4):
-                    rows.append(4 * k + i)
-                    cols.append(4 * k + j)
-        for k in range(N - 1):
-            for i in range(4):
-                rows.append(4 * k + i)
-                cols.append(4 * (k + 1) + i)
-        self._p_rows, self._p_cols = np.array(rows), np.array(cols)
-        self._p_perm = self._csc_perm(self._p_rows, self._p_cols, (n, n))
-        self._P_pattern = sp.csc_matrix((np.ones(len(rows)), (self._p_rows, self._p_cols)), shape=(n, n))
-        # A: box (I), rate (difference), reach (2 rows per stage, 2 entries each).
-        a_rows, a_cols = list(range(n)), list(range(n))
-        for k in range(N):
-            for i in range(4):
-                a_rows.append(n + 4 * k + i)
-                a_cols.append(4 * k + i)
-                if k > 0:
-                    a_rows.append(n + 4 * k + i)
-                    a_cols.append(4 * (k - 1) + i)
-        self._reach_start = len(a_rows)
-        for k in range(N):
-            for j, (_, f, r) in enumerate(_SIDES):
-                for idx in (f, r):
-                    a_rows.append(2 * n + 2 * k + j)
-                    a_cols.append(4 * k + idx)
-        self.m = 2 * n + 2 * N
-        self._a_rows, self._a_cols = np.array(a_rows), np.array(a_cols)
-        self._a_perm = self._csc_perm(self._a_rows, self._a_cols, (self.m, n))
-        base = np.ones(len(a_rows))
-        n_rate = self._reach_start - n
-        rate_vals = np.ones(n_rate)
-        # The second entry of a rate row (k > 0) is -1: entries come in (+1, -1) pairs after the first stage.
-        rate_vals[4:][1::2] = -1.0
-        base[n : self._reach_start] = rate_vals
-        self._a_base = base
-        self._osqp: Any = None
-        self._pattern_A = sp.csc_matrix((base, (self._a_rows, self._a_cols)), shape=(self.m, n))
-        self.last_info: dict[str, Any] = {}
-
-    @staticmethod
-    def _csc_perm(rows: Array, cols: Array, shape: tuple[int, int]) -> NDArray[np.int64]:
-        """Order in which COO entries appear in CSC data (the pattern has no duplicates)."""
-        mat = sp.csc_matrix((np.arange(1, len(rows) + 1, dtype=float), (rows, cols)), shape=shape)
-        mat.sort_indices()
-        return np.asarray(mat.data, dtype=np.int64) - 1
-
-    def build(
-        self, st: Stages, u0: Array, u_rest: Array, P_term: Array | None
-    ) -> tuple[Array, Array, Array, Array, Array]:
-        """Values of P (COO order), q, A (COO order), l, u for one solve."""
-        s, N, n = self.s, self.N, self.n
-        Jp, Jr, Jc = st.J_pitch, st.J_roll, st.J_contact
-        H = (
-            s.q_pitch * Jp[:, :, None] * Jp[:, None, :]
-            + s.q_roll * Jr[:, :, None] * Jr[:, None, :]
-            + s.q_contact * np.einsum("kci,kcj->kij", Jc, Jc)
-            + s.r_effort * np.eye(4)[None]
-        )
-        g = (
-            s.q_pitch * st.a_pitch[:, None] * Jp
-            + s.q_roll * st.a_roll[:, None] * Jr
-            + s.q_contact * np.einsum("kc,kci->ki", st.a_contact, Jc)
-            - s.r_effort * np.broadcast_to(u_rest, (N, 4))
-        )
-        if P_term is not None:
-            # The LQR cost-to-go (u_N - u*)' P (u_N - u*) replaces the last stage's cost u'H u + 2 g'u, centred
-            # where that stage cost is least (u* = -H^-1 g, the stage's own target: reference and preview),
-            # so it pulls the last stage towards what the stage asks for, not towards zero.
-            try:
-                u_star = -np.linalg.solve(H[-1], g[-1])
-            except np.linalg.LinAlgError:  # no effort weight and a rank-deficient stage: any minimiser
-                u_star = -np.linalg.lstsq(H[-1], g[-1], rcond=None)[0]
-            H[-1] = P_term
-            g[-1] = -P_term @ u_star
-        # Rate weight: r_d (u_k - u_{k-1})^2 adds 2 r_d on interior diagonals, r_d on the last, -r_d coupling.
-        dia = np.full(N, 2.0 * s.r_rate)
-        dia[-1] = s.r_rate
-        H = H + dia[:, None, None] * np.eye(4)[None]
-        g[0] -= s.r_rate * u0
-        iu = np.triu_indices(4)
-        p_vals = np.concatenate([2.0 * H[:, iu[0], iu[1]].reshape(-1), np.full(4 * (N - 1), -2.0 * s.r_rate)])
-        q = 2.0 * g.reshape(-1)
-        a_vals = self._a_base.copy()
-        a_vals[self._reach_start :] = self._reach_vals(st)
-        lim = LINK_LIMIT
-        step = s.rate_limit * self.dt
-        lo = np.concatenate([np.full(n, -lim), np.full(n, -step), st.reach_lo.reshape(-1)])
-        hi = np.concatenate([np.full(n, lim), np.full(n, step), st.reach_hi.reshape(-1)])
-        lo[n : n + 4] += u0
-        hi[n : n + 4] += u0
-        return p_vals, q, a_vals, lo, hi
-
-    @staticmethod
-    def _reach_vals(st: Stages) -> Array:
-        out = np.empty((st.reach_J.shape[0], 2, 2))
-        for j, (_, f, r) in enumerate(_SIDES):
-            out[:, j, 0] = st.reach_J[:, j, f]
-            out[:, j, 1] = st.reach_J[:, j, r]
-        return out.reshape(-1)
-
-    def solve(self, vals: tuple[Array, Array, Array, Array, Array], warm: Array | None) -> tuple[Array | None, float]:
-        """Solve; returns (solution or None, solve wall time in s)."""
-        p_vals, q, a_vals, lo, hi = vals
-        if self.s.solver == "osqp":
-            return self._solve_osqp(p_vals, q, a_vals, lo, hi, warm)
-        return self._solve_qpsolvers(p_vals, q, a_vals, lo, hi, warm)
-
-    def _solve_osqp(
-        self, p_vals: Array, q: Array, a_vals: Array, lo: Array, hi: Array, warm: Array | None
-    ) -> tuple[Array | None, float]:
-        import osqp
-
-        s = self.s
-        px = p_vals[self._p_perm]
-        ax = a_vals[self._a_perm]
-        t0 = time.perf_counter()
-        if self._osqp is None:
-            P = self._P_pattern.copy()
-            P.data = px
-            A = self._pattern_A.copy()
-            A.data = ax
-            caps: dict[str, Any] = {"time_limit": s.time_limit} if s.time_limit > 0.0 else {}
-            self._osqp = osqp.OSQP()
-            self._osqp.setup(
-                P,
-                q,
-                A,
-                lo,
-                hi,
-                verbose=False,
-                warm_starting=True,
-                polishing=False,
-                max_iter=s.max_iter,
-                **caps,
-                eps_abs=s.eps_abs,
-                eps_rel=s.eps_rel,
-                adaptive_rho=True,
-                # A fixed interval: the default adapts rho on a wall-clock fraction, which breaks bit-for-bit runs.
-                adaptive_rho_interval=25,
-            )
-            t0 = time.perf_counter()
-        else:
-            self._osqp.update(q=q, l=lo, u=hi, Px=px, Ax=ax)
-        if warm is not None:
-            self._osqp.warm_start(x=warm)
-        res = self._osqp.solve(raise_error=False)
-        dt = time.perf_counter() - t0
-        status = str(res.info.status)
-        self.last_info = {"status": status, "iter": int(res.info.iter)}
-        x = res.x
-        if x is None or not np.all(np.isfinite(x)) or "infeasible" in status or "non_cvx" in status:
-            return None, dt
-        return np.asarray(x, float), dt
-
-    def _solve_qpsolvers(
-        self, p_vals: Array, q: Array, a_vals: Array, lo: Array, hi: Array, warm: Array | None
-    ) -> tuple[Array | None, float]:
-        import qpsolvers
-
-        n = self.n
-        upper = sp.csc_matrix((p_vals, (self._p_rows, self._p_cols)), shape=(n, n))
-        P = (upper + upper.T - sp.diags(upper.diagonal())).tocsc()
-        A = sp.csc_matrix((a_vals, (self._a_rows, self._a_cols)), shape=(self.m, n))
-        G_rows = A[n:]
-        G = sp.vstack([G_rows, -G_rows]).tocsc()
-        h = np.concatenate([hi[n:], -lo[n:]])
-        dense = self.s.solver in ("quadprog", "daqp", "cvxopt")
-        t0 = time.perf_counter()
-        try:
-            x = qpsolvers.solve_qp(
-                P.toarray() if dense else P,
-                q,
-                G.toarray() if dense else G,
-                h,
-                lb=lo[:n],
-                ub=hi[:n],
-                solver=self.s.solver,
-                initvals=warm,
-            )
-        except Exception as exc:  # a solver's own failure is a failed step, handled by the caller's fallback
-            self.last_info = {"status": f"error: {exc}"}
-            return None, time.perf_counter() - t0
-        dt = time.perf_counter() - t0
-        self.last_info = {"status": "solved" if x is not None else "failed"}
-        if x is None or not np.all(np.isfinite(x)):
-            return None, dt
-        return np.asarray(x, float), dt
-
-
-def lqr_terminal(stage_Q: Array, r_rate: float, A: Array | None = None, B: Array | None = None) -> Array:
-    """Riccati solution P of ``x+ = A x + B v`` with stage cost ``x'Qx + r_rate |v|^2``.
-
-    The general case (``A`` or ``B`` given and not the identity) is python-control's
-    ``control.dlqr``. The MPC's own model is ``A = B = I`` (state the link angles,
-    input their change), for which the closed form below is used:
-
-    With ``A = B = I`` and ``R = r I`` the DARE ``P = Q + P - P (P + R)^-1 P``
-    reduces to ``P (P + r I)^-1 P = Q``, so ``P`` shares ``Q``'s eigenvectors and
-    each eigenvalue solves ``p^2 - q p - q r = 0``: ``p = (q + sqrt(q^2 + 4 q r)) / 2``.
-    Closed form, exact, and ~50x cheaper than a general DARE solver every control step
-    (``tests/test_classical.py`` checks it against ``control.dlqr``).
-    """
-    n = stage_Q.shape[0]
-    Qs = 0.5 * (stage_Q + stage_Q.T)
-    eye = np.eye(n)
-    if (A is not None and not np.array_equal(A, eye)) or (B is not None and not np.array_equal(B, eye)):
-        import control
-
-        _, P, _ = control.dlqr(eye if A is None else A, eye if B is None else B, Qs, r_rate * eye)
-        return np.asarray(P)
-    q_eig, vecs = np.linalg.eigh(Qs)
-    q_eig = np.clip(q_eig, 0.0, None)
-    p_eig = 0.5 * (q_eig + np.sqrt(q_eig * q_eig + 4.0 * q_eig * r_rate))
-    return np.asarray((vecs * p_eig) @ vecs.T)
 
 
 @dataclass
@@ -955,10 +461,12 @@ def mpc_sources(
 __all__ = [
     "DEFAULT_CONFIG",
     "QP",
+    "STAGE_ROWS",
     "KinematicModel",
     "MPCController",
     "MPCSettings",
     "Stages",
+    "lqr_terminal",
     "make_mpc",
     "mpc_sources",
     "planned_height",

@@ -17,7 +17,7 @@ and with no face).
 
 Signs. On flat ground a positive front link angle against a negative rear one
 *lowers* the nose: the quasi-static model's Jacobian
-(:mod:`suspension.controllers.mpc`) gives ``d pitch / d v = -0.23`` for front
+(:mod:`suspension.controllers.mpc_model`) gives ``d pitch / d v = -0.23`` for front
 ``+v``, rear ``-v``, and the simulation agrees (front +3.8, rear -3.9 deg
 pitch the chassis -0.9 deg). So a nose-up error (``v_p < 0``) is levelled by
 ``m_p = (-1, +1)`` (front, rear); likewise a left-up roll error by
