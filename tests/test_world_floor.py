@@ -24,7 +24,8 @@ AGREEMENT_DEG = 0.01
 0.41 deg link grid and interpolate the same way, so they differ by the pinned points' placement only
 (measured: 1e-4 deg at 25 and 32 cm); each is within about 0.04 deg of the exact floor."""
 LEVEL_DEG = 0.01
-"""The floor on level ground, deg: the grid's interpolation leaves 0.003 deg where the exact value is 0."""
+"""The floor on level ground, deg: the coarse grid's interpolation leaves 0.004 deg where the exact value is 0
+(points under 0.01 deg are not refined: ``world_floor.LEVEL_DEG``)."""
 BELOW_FLOOR_DEG = 0.05
 """How far below its world's floor an episode's peak |pitch| may lie, deg. The floor's poses have rigid
 wheels exactly on the terrain; MuJoCo's soft contacts let a loaded tyre sink into it, and a 0.5 mm

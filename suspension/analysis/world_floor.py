@@ -100,8 +100,11 @@ moves the pitch floors of a drop, a step sequence and 3 cm rough ground by under
 0.001 deg; halving ``PATH_DS`` moves the first two by under 0.001 deg and rough
 ground's by 0.023 deg (its floor binds on a bump between two pinned points: fewer
 points can only lower a max, so the sampling errs low, on the bound's side), and
-the roll floor of a 20 cm one-sided step by 0.003 deg. Level ground gives 0.003
-deg (the grid's interpolation; the exact value is 0).
+the roll floor of a 20 cm one-sided step by 0.003 deg. Level ground gives 0.004
+deg (the coarse grid's interpolation; the exact value is 0): points whose coarse least is
+under :data:`LEVEL_DEG` are level to the grids' accuracy and not refined, so a floor under
+0.01 deg (level ground, an ISO class A road) reads as the coarse grid gives it, at most
+0.005 deg above the fine grid's there.
 
 The pitch is shared by the sides only through the chassis position here. A roll
 floor with the pitch shared too (each side's grounded ``(theta, Z)`` points per
@@ -146,6 +149,9 @@ COARSE_GRID = 61
 """Link-angle grid points per axis of the first pass (1.2 deg spacing; its least pitches are within
 0.4 deg of the fine grid's on the step, drop and rough ground measured)."""
 REFINE_MARGIN_DEG = 1.0
+LEVEL_DEG = 0.01
+"""Pinned points whose coarse least pitch is below this are level to the grids' accuracy (level ground gives
+0.003 deg on the fine grid where the exact value is 0) and are not refined, deg."""
 """Pinned points whose coarse least pitch is within this of the largest are solved again on the fine grid, deg."""
 WINDOW_MARGIN_DEG = 0.1
 """The fine pass searches the link angles around every coarse grounded pose whose |pitch| is within this of the
@@ -588,7 +594,8 @@ def solve(
     points: list[WorldFloorPoint] = []
     for (name, w, i, key, curve), v in zip(todo, least, strict=True):
         cr0 = memo[(len(coarse.pair_a), w, key)]
-        cr = pinned(fine, curve, w, i, key, cr0) if v >= top - REFINE_MARGIN_DEG else cr0
+        refine = v >= top - REFINE_MARGIN_DEG and v >= LEVEL_DEG
+        cr = pinned(fine, curve, w, i, key, cr0) if refine else cr0
         xp, zp = float(curve.cx[i]), float(curve.cz[i])
         if cr.theta.size:
             j = int(np.argmin(np.abs(cr.theta)))
