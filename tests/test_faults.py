@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from suspension.controllers import make
-from suspension.controllers.monitor import FaultMonitor
+from suspension.controllers.monitor import FaultMonitor, middle_lift, spring_rest
 from suspension.evaluation.cli import main
-from suspension.evaluation.faults_suite import fault_job, markdown, run_faults_suite
+from suspension.evaluation.faults_suite import PROTOCOLS, fault_job, markdown, run_faults_suite
 from suspension.evaluation.harness import run_episode
 from suspension.evaluation.parallel import Job
 from suspension.settings import SettingsError, from_mapping
+from suspension.sim.kinematics import shipped_fivebar
 from suspension.sim.rover import RoverSim
 from suspension.task.faults import Fault, parse_fault, parse_faults, scan_blackout
 from suspension.task.loop import build_loop
@@ -358,3 +359,128 @@ def test_monitor_off_detects_nothing_but_still_guards_commands():
     assert ep.metrics["detected"] == ""
     ctrl.reset(seed=0)
     assert np.all(np.isfinite(ctrl.act(_obs(distance=math.nan))))
+
+
+# ------------------------------------------------------------------ the fallback (issue 25)
+FIELD = PROTOCOLS["field"]
+STALLED_BEFORE = [("servo-stuck:front_left@-0.3", 1), ("servo-stuck:rear_left@-0.3", 2)]
+"""Field test worlds on which both the PID and the MPC stalled with this fault before the spring fallback
+(``python benchmarks/faults.py --episodes`` on the code before it; the passive crosses both)."""
+
+
+def field_world(spec, seed):
+    """The faults suite's field-protocol world of ``seed`` with one fault (``none``: without)."""
+    base = FIELD.scenario(Scenario())
+    return FIELD.world(dataclasses.replace(base, faults=() if spec == "none" else parse_faults([spec])), seed)
+
+
+def test_spring_command_makes_the_servo_a_passive_spring():
+    mon = FaultMonitor()
+    s = mon.settings
+    q = np.radians([6.0, -4.0, 9.0, 3.0])
+    dq = np.array([0.4, -1.1, 0.2, 0.9])
+    mon.spring_rest = np.radians([0.0, 0.0, 0.0, 5.0])
+    c = mon.spring_command(_obs(link_angles=q, link_rates=dq))
+    # What the servo gives, kp (c - q) - kd dq, is the spring's k (rest - q) - b dq.
+    np.testing.assert_allclose(
+        s.servo_kp * (c - q) - s.servo_kd * dq, s.spring_rate * (mon.spring_rest - q) - s.spring_damping * dq
+    )
+    assert (s.spring_rate, s.spring_damping) == (50.0, 5.0)  # the passive rover's (PhysicsSettings)
+
+
+def test_spring_rest_recentres_the_partner_only_when_the_middle_wheel_is_carried_low():
+    fb = shipped_fivebar()
+    at_rest = float(middle_lift(fb, 0.0, 0.0))
+    # A front link held swung back (+12 deg, where the PID has it 0.3 m before the face) carries the middle
+    # wheel 5 cm low: the rear spring's rest moves to put it back.
+    assert float(middle_lift(fb, math.radians(12), 0.0)) < at_rest - 0.04
+    rest = spring_rest(2, math.radians(12))
+    assert rest[[1, 2, 3]].tolist() == [0.0, 0.0, 0.0] and 10.0 < math.degrees(rest[0]) < 15.0
+    assert float(middle_lift(fb, math.radians(12), rest[0])) >= at_rest
+    # A rear link held swung back lifts the middle wheel already: every spring rests at 0, as the passive's.
+    assert float(middle_lift(fb, 0.0, math.radians(20))) > at_rest
+    assert spring_rest(0, math.radians(20)).tolist() == [0.0] * 4
+
+
+def test_monitor_measures_and_removes_an_encoder_step():
+    mon = FaultMonitor()
+    cmd = np.array([0.1, 0.1, 0.0, 0.0])
+    true = cmd.copy()
+    t = 0.0
+    for n in range(40):
+        # The links follow their command; from step 10 rear_left's encoder reads 12 deg more.
+        seen = true + (np.radians([12.0, 0, 0, 0]) if n >= 10 else 0.0)
+        obs = _obs(t=t, link_angles=seen, link_rates=np.zeros(4))
+        mon.observe(obs)
+        clean = mon.clean(obs)
+        mon.command(cmd, obs)
+        t += 0.02
+    assert [w for _, w in mon.events] == ["rear_left encoder step +12.0 deg"]
+    assert abs(mon.events[0][0] - 0.2) < 1e-9  # the first reading after the step
+    np.testing.assert_allclose(clean.link_angles, true, atol=1e-12)
+    assert mon.held == {} and not mon.springs
+
+
+def test_a_held_link_that_swings_is_released():
+    mon = FaultMonitor()
+    cmd = np.array([0.3, 0.0, 0.0, 0.0])
+    t = 0.0
+    for n in range(60):
+        # rear_left rests at 0 while commanded 0.3 rad (held, springs on), then swings away as a limp link does.
+        angle = 0.0 if n < 30 else 0.01 * (n - 30)
+        mon.observe(_obs(t=t, link_angles=np.array([angle, 0.0, 0.0, 0.0]), link_rates=np.zeros(4)))
+        if n == 29:
+            assert mon.held == {0: 0.0} and mon.springs
+        mon.command(cmd, _obs(t=t))
+        t += 0.02
+    assert [w for _, w in mon.events] == ["rear_left link stuck", "rear_left link moving: not stuck"]
+    assert mon.held == {} and not mon.springs
+
+
+@pytest.mark.parametrize("name", ["pid", "mpc"])
+def test_no_false_alarm_on_a_fault_free_field_training_world(name):
+    ctrl = make(name)
+    run_episode(ctrl, field_world("none", 1001), 1001)  # a training world
+    assert ctrl.monitor.events == [] and not ctrl.monitor.springs
+
+
+@pytest.mark.parametrize(("spec", "seed"), STALLED_BEFORE)
+@pytest.mark.parametrize("name", ["pid", "mpc"])
+def test_a_stuck_link_no_longer_stalls_the_active_controllers(name, spec, seed):
+    # Test worlds on which both the PID and the MPC stalled before the spring fallback (and the passive
+    # crosses): a stuck link now turns the other three into the passive rover's springs.
+    ctrl = make(name)
+    ep = run_episode(ctrl, field_world(spec, seed), seed)
+    assert ep.metrics["outcome"] == "crossed", ep.metrics["failure"]
+    assert "link stuck" in ep.metrics["detected"] and ctrl.monitor.springs
+
+
+def test_the_mpc_crosses_a_biased_encoder_it_stalled_on():
+    # Test world 1: before the encoder-step check the MPC flagged the biased link as stuck 0.3 s after the
+    # fault, held it 12 deg off, and stalled (benchmarks/faults.py --episodes on the code before).
+    ctrl = make("mpc")
+    ep = run_episode(ctrl, field_world("encoder-bias:rear_left@-0.3,bias=12", 1), 1)
+    assert ep.metrics["outcome"] == "crossed", ep.metrics["failure"]
+    assert ep.metrics["detected"].startswith("rear_left encoder step +12.0 deg at")
+
+
+def test_the_monitor_finds_an_imu_spike_implausible_and_freezes_the_pid():
+    # A 300 deg/s spike for one control period: no sample is missing, so only the rate check can see it.
+    scen = with_faults(SHORT, "imu-spike@t=0.5,for=0.02,gyro=300")
+    ctrl = make("pid")
+    loop = build_loop(scen, ctrl.actuation, 0)
+    obs = loop.reset(seed=0, speed=scen.speed)
+    ctrl.reset(seed=0)
+    rows = []
+    for _ in range(50):
+        cmd = ctrl.act(obs)
+        rows.append((obs.t, ctrl.monitor.imu_trusted, ctrl._vp))
+        obs = loop.step(cmd)
+    fired = loop.schedule.fired[0]
+    assert fired is not None
+    events = [(t, w) for t, w in ctrl.monitor.events]
+    assert [w for _, w in events] == ["implausible imu"]
+    assert 0.0 < events[0][0] - fired <= 0.04  # the next observation (README: detected at the fire + 0.02 s)
+    frozen = [vp for t, trusted, vp in rows if fired < t < fired + 0.4]
+    assert all(not trusted for t, trusted, _ in rows if fired < t < fired + 0.4)
+    assert len(frozen) >= 15 and len(set(frozen)) == 1  # the feedback holds its last trusted value

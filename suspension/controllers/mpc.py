@@ -59,10 +59,16 @@ selected by name instead.
 
 Faults (:mod:`suspension.controllers.monitor`). The MPC watches its links'
 tracking and the IMU's health. A link found stuck is held at the angle
-measured when it was flagged, and pinned there in the QP (its box bounds
-collapse to that angle at every stage, so the plan moves the other three
-links knowing it will not move); one that does not follow but moves (limp, or
-a biased encoder) is reported and planned for as before. While the IMU is stale or
+measured when it was flagged and the QP is no longer solved: the other three
+links are driven as the passive rover's springs (the monitor's
+``spring_command``; with a stuck rear link, planning around it pinned crossed
+15 of 24 training worlds, the springs 22: the monitor's docstring). With
+``MonitorSettings(springs=False)`` the held link is pinned in the QP instead
+(its box bounds collapse to that angle at every stage, so the plan moves the
+other three links knowing it will not move). One that does not follow but
+moves (limp) is reported and planned for as before; an encoder step (a bias)
+is measured and subtracted from the encoder before the model sees it. While
+the IMU is stale or
 implausible, the attitude feedback is dropped (``b = 0``: the plan runs on the
 kinematic model alone) and the last trusted pitch and roll stand in for the
 estimate in the preview. A solver failure falls back on the shifted previous
@@ -814,6 +820,11 @@ class MPCController:
         mon = self.monitor
         mon.observe(obs)
         obs = mon.clean(obs)
+        if mon.springs:  # a stuck link: the servos act as the passive rover's springs, no plan
+            cmd = mon.command(mon.spring_command(obs), obs)
+            self._last = cmd.copy()
+            self._plan = None
+            return cmd
         if mon.imu_trusted:
             self._trusted = (obs.pitch, obs.roll)
         else:

@@ -43,12 +43,16 @@ clamped to ``integral_limit``.
 
 Faults (:mod:`suspension.controllers.monitor`). The PID watches its links'
 tracking and the IMU's health. A link found stuck is held at the angle
-measured when it was flagged; one that does not follow but moves (limp, or a
-biased encoder) is reported and commanded as before (the law above does not
-read the encoders). While the IMU is stale or
-implausible, the feedback is frozen: ``v_p`` and ``v_r`` keep their last
-trusted values and the integrators and rate filters stop; the feedforward
-schedule goes on. A non-finite command is never returned.
+measured when it was flagged and the law above stops: the other three links
+are driven as the passive rover's springs (the monitor's ``spring_command``;
+its docstring gives the training-world measurements behind it: with a stuck
+front link the schedule around it crossed 1 of 24 worlds, the springs 22). One that
+does not follow but moves (limp) is reported and commanded as before; an
+encoder step (a bias) is measured and subtracted (the law above does not
+read the encoders anyway). While the IMU is stale or implausible, the
+feedback is frozen: ``v_p`` and ``v_r`` keep their last trusted values and
+the integrators and rate filters stop; the feedforward schedule goes on. A
+non-finite command is never returned.
 
 The gains and schedule come from ``configs/pid.yaml``, produced by
 ``python -m suspension.training.tuning`` (see that module).
@@ -232,6 +236,10 @@ class PIDController:
         s, dt = self.settings, obs.dt
         self.monitor.observe(obs)
         obs = self.monitor.clean(obs)
+        if self.monitor.springs:  # a stuck link: the servos act as the passive rover's springs
+            cmd = self.monitor.command(self.monitor.spring_command(obs), obs)
+            self._last = cmd.copy()
+            return cmd
         g = self.gain(obs.distance, obs.obstacle_height)
         if self.monitor.imu_trusted:
             vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, (s.kp, s.ki, s.kd), self._sat_p, dt)
