@@ -109,6 +109,9 @@ def main() -> int:
     if not 1 <= args.worlds <= 100:
         print(f"--worlds={args.worlds} is out of range: allowed 1 to 100", file=sys.stderr)
         return 2
+    if not 1 <= args.jobs <= 64:
+        print(f"--jobs={args.jobs} is out of range: allowed 1 to 64", file=sys.stderr)
+        return 2
     exe = shutil.which("suspension-eval")
     cmd = [exe] if exe else [sys.executable, "-m", "suspension.evaluation.cli"]
     n = 9 * args.worlds

@@ -48,6 +48,10 @@ def main() -> int:
     p.add_argument("--field", type=int, default=10, help="field protocol worlds to time")
     p.add_argument("--terrain", type=int, default=18, help="terrain protocol worlds to time (seeds 0..N-1)")
     args = p.parse_args()
+    for flag in ("field", "terrain"):
+        if not 0 <= getattr(args, flag) <= 1000:
+            print(f"--{flag}={getattr(args, flag)} is out of range: allowed 0 to 1000", file=sys.stderr)
+            return 2
     shipped_fivebar()  # the model parse is a one-off of the process, not of a world
     print("| world | pitch floor deg | roll floor deg | points | solved | wall s | CPU s |")
     print("|---|---|---|---|---|---|---|")

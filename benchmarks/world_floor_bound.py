@@ -64,6 +64,17 @@ def main() -> int:
         "--lateral-tol", type=float, default=0.05, help="on rocks and rough ground: a wheel's largest offset, m"
     )
     args = p.parse_args()
+    for flag, low, high in (
+        ("field", 0, 1000),
+        ("terrain", 0, 1000),
+        ("tol", 0.0, 90.0),
+        ("point_tol", 0.0, 90.0),
+        ("lateral_tol", 0.0, math.inf),
+    ):
+        value = getattr(args, flag)
+        if not low <= value <= high:
+            print(f"--{flag.replace('_', '-')}={value} is out of range: allowed {low} to {high}", file=sys.stderr)
+            return 2
     print(
         "| world | controller | outcome | floor deg | roll floor deg | peak deg | grounded samples | off track "
         "| worst pointwise deg | worst roll deg | peak checked | peak - floor deg |"

@@ -131,8 +131,12 @@ def test_the_windowed_refinement_finds_what_the_whole_fine_grid_does(seed: int) 
     world = load("terrain").world(Scenario(), seed)
     terrain = world.build_terrain(world.seed)
     a, b = solve(terrain), solve(terrain, window=False)
-    assert a.pitch_deg > 1.0 and a.pitch_deg == b.pitch_deg and a.roll_deg == b.roll_deg
-    assert [p.pitch_deg for p in a.points] == [p.pitch_deg for p in b.points]
+    # The window computes the same per-pose arithmetic on a subset of the poses; equal on this machine (and
+    # on 49 worlds measured), but numpy may take a vector or a scalar path for trigonometry depending on an
+    # array's length, so another CPU may differ in the last digit: 1e-9 deg, far below any figure printed.
+    assert a.pitch_deg > 1.0
+    assert a.pitch_deg == pytest.approx(b.pitch_deg, abs=1e-9) and a.roll_deg == pytest.approx(b.roll_deg, abs=1e-9)
+    assert [p.pitch_deg for p in a.points] == pytest.approx([p.pitch_deg for p in b.points], abs=1e-9)
 
 
 # ------------------------------------------------------------------ a lower bound

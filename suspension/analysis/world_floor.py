@@ -92,7 +92,8 @@ grid's grounded poses within :data:`WINDOW_MARGIN_DEG` of the point's least pitc
 curve of grounded poses, next to the coarse grid's; on the 40 terrain-protocol
 worlds, the paper's and four field worlds, and one world of each other kind, every
 point's least pitch came out the same to the last bit as over the whole fine grid,
-and a test keeps that on three of them); pinned points are
+and a test keeps them within 1e-9 deg on three, as another CPU may round a vector
+trigonometry path otherwise); pinned points are
 :data:`PATH_DS` apart along the curve (a 32 cm face gets 9, its corner arc 12).
 On the square step the result agrees with :func:`~suspension.analysis.floor.floor_deg`
 to 1e-4 deg (14.6139 at 32 cm, 10.9197 at 25 cm). Raising the coarse grid to 181
