@@ -108,6 +108,11 @@ def _terrain() -> Expect:
     return Expect(lines=(*_comparison().lines, BY_FAMILY_TITLE, _md(["controller", *families])[0]))
 
 
+def _terrain_bench() -> Expect:
+    header = next(s for s in _literals("terrain") if s.startswith("| family | controller |"))
+    return Expect(lines=(header,), starts=("| flat | passive | ",))
+
+
 def _fault_estimate() -> Expect:
     fe = _script("fault_estimate")
     return Expect(
@@ -201,11 +206,12 @@ BLOCKS: dict[str, Block] = {
         Block("pairs", "README.md", "python benchmarks/field_eval.py (the paired differences)", _pairs),
         Block(
             "terrain",
-            "README.md",
+            "docs/terrains.md",
             "suspension-eval run --protocol terrain --controller passive,pid,mpc --seed 40 --episodes 24 --jobs 2 "
             "--format markdown --out docs/results/terrain (the tables and the pairs)",
             _terrain,
         ),
+        Block("terrainbench", "README.md", "python benchmarks/terrain.py (the table and the misses)", _terrain_bench),
         Block(
             "sim",
             "docs/rover.md",

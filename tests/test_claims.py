@@ -19,7 +19,7 @@ from suspension.controllers.base import Observation
 from suspension.controllers.mpc import QP, KinematicModel, MPCSettings, Stages, lqr_terminal, make_mpc
 from suspension.evaluation.harness import run_episode
 from suspension.sim.kinematics import casadi_pose, shipped_fivebar
-from suspension.sim.posture import PLAN_TOLERANCE, shipped_posture_plan
+from suspension.sim.posture import PLAN_TOLERANCE, PlanBuild, shipped_posture_plan
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.task.scenario import Scenario
 
@@ -42,12 +42,15 @@ def test_mpc_leans_against_the_measured_pitch() -> None:
     """On flat ground, 5 deg nose up against 5 deg nose down: the MPC's commands must differ by a nose-down lean.
 
     (The difference, not each command: its contact term pulls both towards the same pose.) A pitch weight
-    and mismatch fade set here, not the tuned ones: this checks that the pitch model drives the plan.
+    and mismatch fade set here, not the tuned ones: this checks that the pitch model drives the plan (the gate
+    off: with no face ahead the shipped MPC hands over to the levelling springs).
     """
+    from suspension.controllers.terrain_mode import TerrainSettings
+
     model = KinematicModel()
     pitch = {}
     for sign in (1.0, -1.0):
-        ctrl = make_mpc(reference="rest", q_pitch=1000.0, bias_decay=1.0)
+        ctrl = make_mpc(reference="rest", q_pitch=1000.0, bias_decay=1.0, terrain=TerrainSettings(gate=False))
         u = None
         for _ in range(5):  # a few steps: the rate limit needs them
             u = ctrl.act(_tilted(5.0 * sign))
@@ -66,7 +69,7 @@ def test_mpc_below_pid_below_passive_on_the_papers_step() -> None:
     assert all(m["success"] for m in peaks.values())
     p = {n: m["peak_pitch_deg"] for n, m in peaks.items()}
     assert p["mpc"] <= p["pid"] < p["passive"], p
-    assert p["pid"] == pytest.approx(14.77, abs=0.05), p  # the PID's field-tuned figure on seed 0 (README, baseline)
+    assert p["pid"] == pytest.approx(14.69, abs=0.05), p  # the PID's figure on seed 0 (README, baseline)
     assert p["mpc"] >= floor_deg(0.32) - 0.05, p  # the floor bounds every controller that keeps its wheels down
 
 
@@ -81,10 +84,14 @@ def test_posture_plan_stays_within_the_floor_and_moves_smoothly() -> None:
 
 
 def test_mpc_reference_is_its_own_plan() -> None:
-    ctrl = make_mpc()
+    ctrl = make_mpc(monitor=False)  # the frozen observation below would read as stuck links
     assert ctrl.settings.reference == "plan" and ctrl._schedule is None  # no dependency on pid.yaml
     obs = Observation(t=0.0, pitch=0.0, roll=0.0, pitch_rate=0.0, roll_rate=0.0, distance=0.3, obstacle_height=0.32)
     ctrl.act(obs)
+    # The plan is built a climb point per period: until it is handed over the reference is the rest pose.
+    np.testing.assert_array_equal(ctrl.reference(obs), ctrl.u_rest)
+    for _ in range(PlanBuild.CALLS - 1):
+        ctrl.act(obs)
     ref = ctrl.reference(obs)
     plan = shipped_posture_plan(320)
     y = np.clip((ctrl._lam - WHEEL_RADIUS) / 0.32, 0.0, 1.0)

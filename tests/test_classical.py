@@ -60,8 +60,21 @@ def test_unconstrained_mpc_without_preview_is_lqr(solver: str) -> None:
 
 
 def test_mpc_respects_every_constraint_on_every_step() -> None:
+    """Link limits and reachability on every step; the QP's rate limit on every step the QP ran.
+
+    (The levelling springs before the face follow the links as the springs would, at the servo's pace.)
+    """
     ctrl = make("mpc")
     assert isinstance(ctrl, MPCController)
+    modes: list[str] = []
+    act = ctrl.act
+
+    def logged(obs: Observation) -> np.ndarray:
+        out = act(obs)
+        modes.append(ctrl.mode)
+        return out
+
+    ctrl.act = logged  # type: ignore[method-assign]
     ep = run_episode(ctrl, Scenario(), 0)
     tr = ep.trace
     cmd = np.stack([tr["cmd_rl"], tr["cmd_rr"], tr["cmd_fl"], tr["cmd_fr"]], axis=1)
@@ -69,7 +82,10 @@ def test_mpc_respects_every_constraint_on_every_step() -> None:
     assert active.sum() > 100
     assert np.all(np.abs(cmd) <= LINK_LIMIT + 1e-9)
     step = ctrl.settings.rate_limit * ctrl.settings.dt
-    assert np.all(np.abs(np.diff(cmd, axis=0)) <= step + 1e-9)
+    qp = np.array([m == "qp" for m in modes[: len(cmd)]])
+    assert qp.sum() > 100  # the QP runs over the step
+    both = qp[1:] & qp[:-1]
+    assert np.all(np.abs(np.diff(cmd, axis=0))[both] <= step + 1e-9)
     fb = ctrl.model.fivebar
     for front, rear in ((2, 0), (3, 1)):
         assert np.all(fb.reachable(cmd[:, front], cmd[:, rear], LINK_LIMIT))
@@ -118,8 +134,11 @@ def test_pid_settings_validate() -> None:
 
 
 def test_pid_levels_a_tilted_chassis_on_flat_ground() -> None:
-    """Far from any face, pitch nose-up must move the front links against the rear ones to lower the nose."""
-    pid = make("pid")
+    """The PID's law (the gate off), pitch nose-up must move the front links against the rear ones to lower the nose."""
+    from suspension.controllers.pid import PIDController
+
+    shipped = PIDSettings.load()
+    pid = PIDController(settings=dataclasses.replace(shipped, terrain=dataclasses.replace(shipped.terrain, gate=False)))
     obs = Observation(
         t=0.0, pitch=math.radians(5.0), roll=0.0, pitch_rate=0.0, roll_rate=0.0, distance=50.0, obstacle_height=0.0
     )
@@ -134,7 +153,8 @@ def test_pid_levels_a_tilted_chassis_on_flat_ground() -> None:
     assert up[2] > 0.0 > up[0] and up[3] > 0.0 > up[1]
 
 
-@pytest.mark.parametrize("axis, mount", [("pitch", (2.0, 0.0)), ("pitch", (-2.0, 0.0)), ("roll", (0.0, 2.0))])
+# Roll at 3 deg: the roll loop leaves the terrain settings' 1.5 deg deadband alone (an IMU mount's error).
+@pytest.mark.parametrize("axis, mount", [("pitch", (2.0, 0.0)), ("pitch", (-2.0, 0.0)), ("roll", (0.0, 3.0))])
 def test_pid_attitude_feedback_levels_what_it_measures(axis: str, mount: tuple[float, float]) -> None:
     """An IMU mount tilted on flat ground: the shipped loops move the estimated attitude towards zero.
 
@@ -152,7 +172,9 @@ def test_pid_attitude_feedback_levels_what_it_measures(axis: str, mount: tuple[f
         tr = run_episode(PIDController(settings=settings), scenario, 0).trace
         return math.degrees(float(np.mean(tr[f"{axis}_est"][len(tr["t"]) // 2 :])))
 
-    shipped = PIDSettings.load()
+    loaded = PIDSettings.load()
+    # The PID's own law everywhere (the gate off; on flat ground it would hand over to the levelling springs).
+    shipped = dataclasses.replace(loaded, terrain=dataclasses.replace(loaded.terrain, gate=False))
     off = dataclasses.replace(shipped, kp=0.0, ki=0.0, kd=0.0, roll_kp=0.0, roll_ki=0.0, roll_kd=0.0)
     without, with_loop = settled(off), settled(shipped)
     assert abs(without - tilt) < 0.2  # no feedback: the estimate shows the mount's tilt

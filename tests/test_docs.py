@@ -125,7 +125,7 @@ def test_every_generated_block_stands_once_on_its_page_in_its_commands_format():
     docblocks = _docblocks()
     assert not docblocks.problems(), docblocks.problems()
     # The headline tables stay on the front page.
-    assert {n for n, b in docblocks.BLOCKS.items() if b.page == "README.md"} >= {"results", "field", "terrain"}
+    assert {n for n, b in docblocks.BLOCKS.items() if b.page == "README.md"} >= {"results", "field", "terrainbench"}
 
 
 def test_the_block_check_catches_a_stale_emptied_moved_or_doubled_block(tmp_path, monkeypatch):

@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -461,7 +462,8 @@ def test_the_mpc_crosses_a_biased_encoder_it_stalled_on():
     ctrl = make("mpc")
     ep = run_episode(ctrl, field_world("encoder-bias:rear_left@-0.3,bias=12", 1), 1)
     assert ep.metrics["outcome"] == "crossed", ep.metrics["failure"]
-    assert ep.metrics["detected"].startswith("rear_left encoder step +12.0 deg at")
+    found = re.match(r"rear_left encoder step \+(\d+\.\d) deg at", ep.metrics["detected"])
+    assert found and abs(float(found.group(1)) - 12.0) <= 0.3, ep.metrics["detected"]  # the 12 deg bias, measured
 
 
 def test_the_monitor_finds_an_imu_spike_implausible_and_freezes_the_pid():

@@ -172,11 +172,18 @@ def test_same_seed_same_preview_other_seed_differs() -> None:
 def test_the_preview_leaves_the_face_estimate_and_the_physics_alone(monkeypatch: pytest.MonkeyPatch) -> None:
     """A lidar episode with the preview's scans and updates switched off gives the same distance and height
     estimates and the same motion, bit for bit: its rays and random draws touch nothing else."""
+    import dataclasses
+
+    from suspension.controllers.pid import PIDController, PIDSettings
+
+    # A PID that reads no preview (its face gate off; the shipped one reads it, and acts on it).
+    shipped = PIDSettings.load()
+    blind = dataclasses.replace(shipped, terrain=dataclasses.replace(shipped.terrain, gate=False))
     scenario = Scenario(perception="lidar")
-    with_preview = run_episode(make("pid"), scenario, 2)
+    with_preview = run_episode(PIDController(settings=blind), scenario, 2)
     monkeypatch.setattr(PreviewMapper, "scan", lambda self, *a, **k: None)
     monkeypatch.setattr(PreviewMapper, "update", lambda self, *a, **k: np.zeros((2, PREVIEW_POINTS)))
-    without = run_episode(make("pid"), scenario, 2)
+    without = run_episode(PIDController(settings=blind), scenario, 2)
     for col in ("distance_est", "height_est", "x", "pitch_true", "link_fl", "torque_rr"):
         assert np.array_equal(with_preview.trace[col], without.trace[col]), col
     assert np.array_equal(with_preview.qpos, without.qpos)

@@ -236,11 +236,12 @@ def test_a_square_steps_episodes_carry_the_step_floor_bit_for_bit():
     assert ep.metrics["gap_to_floor_deg"] == ep.metrics["peak_pitch_deg"] - ep.metrics["floor_deg"]
 
 
-def test_readme_terrain_claims_step_built_controllers_win_on_a_step_and_lose_on_an_asymmetric_one():
-    """README: the PID and the MPC pitch less than the springs on a step up and more on an asymmetric step.
+def test_readme_terrain_claims_the_controllers_win_on_a_step_and_level_an_asymmetric_one():
+    """README: the PID and the MPC pitch less than the springs on a step up; on an asymmetric step they pitch
+    no more than the springs and roll less.
 
-    Worlds 1 (step) and 3 (asymmetric step) of the terrain protocol; when a controller learns to level an
-    asymmetric step, the second half of this test is the one to turn around (and README's reading with it).
+    Worlds 1 (step) and 3 (asymmetric step) of the terrain protocol. Before the face gate and the levelling
+    springs, the second half was the other way round: 6 deg more pitch than the springs, and the same roll.
     """
     from suspension.controllers import make
     from suspension.evaluation.harness import run_episode
@@ -254,4 +255,5 @@ def test_readme_terrain_claims_step_built_controllers_win_on_a_step_and_lose_on_
             if family == "step":
                 assert peak[c]["peak_pitch_deg"] < peak["passive"]["peak_pitch_deg"] - 1.0, c
             else:
-                assert peak[c]["peak_pitch_deg"] > peak["passive"]["peak_pitch_deg"] + 2.0, c
+                assert peak[c]["peak_pitch_deg"] < peak["passive"]["peak_pitch_deg"] + 0.5, c
+                assert peak[c]["peak_roll_deg"] < peak["passive"]["peak_roll_deg"] - 0.5, c

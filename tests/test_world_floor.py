@@ -183,7 +183,9 @@ def test_no_grounded_pose_of_the_classical_controllers_lies_below_its_world_floo
 
 
 def test_a_rover_that_leaves_the_tracks_is_not_held_to_their_floor() -> None:
-    """Terrain world 26 (rocks): the MPC steers round the rocks, 0.84 m off the path (measured).
+    """Terrain world 26 (rocks): the MPC without its face gate steers round the rocks, 0.84 m off the path.
+
+    (Measured before the gate; the shipped MPC is the levelling springs on rocks and stays on its tracks.)
 
     Its grounded samples beside the rocks lie up to 5.5 deg below the least pitch of the rocks' own profile:
     held to it they would break the bound. With the lateral limit they are left out and counted, and the
@@ -194,7 +196,10 @@ def test_a_rover_that_leaves_the_tracks_is_not_held_to_their_floor() -> None:
 
     world = load("terrain").world(Scenario(), 26)
     floor = world_floor(world.build_terrain(world.seed))
-    trace = run_episode(make("mpc"), world, world.seed).trace
+    from suspension.controllers.mpc import make_mpc
+    from suspension.controllers.terrain_mode import TerrainSettings
+
+    trace = run_episode(make_mpc(terrain=TerrainSettings(gate=False)), world, world.seed).trace
     assert float(np.max(track_offset(trace))) > 0.5
     held = check_trace(floor, trace, BELOW_FLOOR_DEG)
     assert held.worst_below_deg < -1.0  # the claim this test guards: off the tracks the floor is no bound

@@ -286,7 +286,9 @@ class FaultMonitor:
         self._prev_raw, self._prev_rates = raw.copy(), rates.copy()
         return raw - self.encoder_offset if self.encoder_offset.any() else raw
 
-    def spring_command(self, obs: Observation) -> Array:
+    def spring_command(
+        self, obs: Observation, rest: Array | None = None, rate: float | None = None, damping: float | None = None
+    ) -> Array:
         """Link targets that make the servos act as the passive rover's torsion springs (the stuck-link fallback).
 
         A position servo gives ``kp (c - q) - kd dq/dt``; the command
@@ -295,13 +297,18 @@ class FaultMonitor:
 
         turns that into ``k (q_rest - q) - b dq/dt`` (``k``, ``b`` the springs' rate and damping,
         ``kp``, ``kd`` the servo's nominal gains), one control period late. ``obs`` is the cleaned
-        observation; the held link's target is set by :meth:`command`.
+        observation; the held link's target is set by :meth:`command`. ``rest`` (paper order, rad)
+        replaces the springs' rest pose, ``rate`` and ``damping`` their rate and damping (the levelling
+        springs of :mod:`suspension.controllers.terrain_mode`).
         """
         s = self.settings
-        rest = self.spring_rest if self.spring_rest is not None else np.zeros(4)
+        k = s.spring_rate if rate is None else rate
+        b = s.spring_damping if damping is None else damping
+        if rest is None:
+            rest = self.spring_rest if self.spring_rest is not None else np.zeros(4)
         q = np.asarray(obs.link_angles, dtype=float)
         dq = np.asarray(obs.link_rates, dtype=float)
-        cmd = q + (s.spring_rate * (rest - q) + (s.servo_kd - s.spring_damping) * dq) / s.servo_kp
+        cmd = q + (k * (rest - q) + (s.servo_kd - b) * dq) / s.servo_kp
         cmd = np.clip(cmd, -LINK_LIMIT, LINK_LIMIT)
         for rear, front in ((0, 2), (1, 3)):
             cmd[front], cmd[rear] = self._fivebar.clip(float(cmd[front]), float(cmd[rear]), LINK_LIMIT)

@@ -14,7 +14,17 @@ Reference. The QP's effort term pulls towards ``u_ref``: with ``reference: plan`
 (the default) the MPC's own quasi-static posture plan (:mod:`suspension.sim.posture`:
 the smoothest poses along the climb whose pitch stays within the floor, from the
 floor's own search) at each stage's planned climb progress ``s = sum_i (lambda_i - r) / h``;
-or the rest pose; or (``reference: schedule``) the PID's pose schedule.
+or the rest pose; or (``reference: schedule``) the PID's pose schedule. A plan is
+built while the rover approaches the face, one climb point's least-pitch search per
+control period from the moment a face up is perceived (:class:`~suspension.sim.posture.PlanBuild`:
+135 periods, 2.7 s at 50 Hz; no period pays for a whole plan, 0.5 s, as it did when
+the plan was built inside one call); a height within one 5 mm grid step of a ready plan
+is not built (that plan serves); until it is handed over the nearest height's
+ready plan stands in, or the rest pose.
+
+Terrain (:mod:`suspension.controllers.terrain_mode`). The QP runs where the
+preview shows a square face across both tracks; elsewhere (no face, one track
+stepping up, a ramp, rocks) the servos act as levelling springs.
 
 Faults (:mod:`suspension.controllers.monitor`). The MPC watches its links'
 tracking and the IMU's health. A link found stuck is held at the angle
@@ -47,9 +57,10 @@ import numpy as np
 from suspension.controllers.monitor import FaultMonitor, MonitorSettings
 from suspension.controllers.mpc_model import _SIDES, STAGE_ROWS, KinematicModel, Stages, _view, planned_height
 from suspension.controllers.mpc_qp import QP, lqr_terminal
+from suspension.controllers.terrain_mode import FaceGate, Leveller, TerrainSettings, deadband
 from suspension.settings import check_choice, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT
-from suspension.sim.posture import shipped_posture_plan
+from suspension.sim.posture import PlanBuild, PosturePlan
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
 from suspension.types import Array
@@ -110,6 +121,9 @@ class MPCSettings:
     """OSQP absolute tolerance."""
     eps_rel: float = 1e-4
     """OSQP relative tolerance."""
+    terrain: TerrainSettings = field(default_factory=TerrainSettings.load)
+    """Where the QP runs (a square face on the preview) and the levelling springs elsewhere
+    (:mod:`suspension.controllers.terrain_mode`)."""
 
     def __post_init__(self) -> None:
         check_range("horizon", self.horizon, 1, 500)
@@ -162,11 +176,16 @@ class MPCController:
             self._schedule = PIDController()
         self.solve_times: list[float] = []
         self.monitor = FaultMonitor()
+        self.gate = FaceGate(self.settings.terrain)
+        self._roll_deadband = math.radians(self.settings.terrain.deadband_deg)  # not the IMU mount's error
+        self.leveller = Leveller(self.settings.terrain)
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
         """Forget the plan and the solver's warm start (the controller is deterministic)."""
         del seed
+        self.gate.reset()
+        self.leveller.reset()
         self._plan: Array | None = None
         self._last = np.zeros(4)
         self._started = False
@@ -180,6 +199,10 @@ class MPCController:
         self._U = np.zeros((0, 4))
         self.monitor.reset()
         self._trusted: tuple[float, float] | None = None
+        self._build: PlanBuild | None = None
+        self._ready: dict[int, PosturePlan] = {}
+        self.mode = ""
+        """What the last :meth:`act` ran: ``qp``, ``levelling springs`` or ``fault springs``."""
 
     @property
     def _dt(self) -> float:
@@ -214,7 +237,7 @@ class MPCController:
         return Stages(
             a_pitch=(obs.pitch - pitch0) * fade + o[:, 0],
             J_pitch=o[:, 1:5],
-            a_roll=(obs.roll - roll0) * fade + o[:, 5],
+            a_roll=deadband(obs.roll - roll0, self._roll_deadband) * fade + o[:, 5],
             J_roll=o[:, 6:10],
             a_contact=o[:, 10:16],
             J_contact=o[:, 16:40].reshape(N, 6, 4),
@@ -300,8 +323,9 @@ class MPCController:
             h = obs.obstacle_height
             if obs.distance >= NO_OBSTACLE_DISTANCE or h <= 0.0:
                 return self.u_rest
-            # A perceived height jitters by millimetres: plans on a 5 mm grid, each built once (0.4 s).
-            plan = shipped_posture_plan(PLAN_HEIGHT_STEP_MM * round(h * 1000.0 / PLAN_HEIGHT_STEP_MM))
+            plan = self._plan_for(h)
+            if plan is None:
+                return self.u_rest
             y = np.clip((self._lam - WHEEL_RADIUS) / h, 0.0, 1.0)
             front_l, rear_l = plan.at(y[:, 0:3].sum(axis=1))
             front_r, rear_r = plan.at(y[:, 3:6].sum(axis=1))
@@ -312,9 +336,51 @@ class MPCController:
         front, rear = self._schedule.schedule(d, obs.obstacle_height)
         return np.stack([rear, rear, front, front], axis=1)
 
+    @staticmethod
+    def _plan_mm(h: float) -> int:
+        # A perceived height jitters by millimetres: plans on a 5 mm grid.
+        return int(PLAN_HEIGHT_STEP_MM * round(h * 1000.0 / PLAN_HEIGHT_STEP_MM))
+
+    def _build_plans(self, obs: Observation) -> None:
+        """Advance a posture plan's build by one piece (:class:`PlanBuild`), from the first face up perceived.
+
+        Called every period whatever the mode, so that a plan is ready (``PlanBuild.CALLS`` periods,
+        2.7 s at 50 Hz) before the wheels reach the face, and no period pays for more than one
+        least-pitch search (or a few points of the plan's dynamic programme). A build, once begun,
+        runs to its end even if the perceived height moves on (a far face's height wanders by
+        centimetres; restarting on every 5 mm would leave no plan at all); then the height perceived at
+        that moment is built, if no ready plan lies within one grid step of it.
+        """
+        h = obs.obstacle_height
+        if self._build is None:
+            if self.settings.reference != "plan" or obs.distance >= NO_OBSTACLE_DISTANCE or h <= 0.0:
+                return
+            mm = self._plan_mm(h)
+            if mm <= 0 or any(abs(k - mm) <= PLAN_HEIGHT_STEP_MM for k in self._ready):
+                return  # a ready plan within one grid step serves (each build costs 135 periods' searches)
+            self._build = PlanBuild(mm)
+        plan = self._build.advance()
+        if plan is not None:
+            self._ready[self._build.height_mm] = plan
+            self._build = None
+
+    def _plan_for(self, h: float) -> PosturePlan | None:
+        """The ready plan of this height, else the ready one of the nearest height (``None``: none yet)."""
+        mm = self._plan_mm(h)
+        plan = self._ready.get(mm)
+        if plan is None and self._ready:
+            plan = self._ready[min(self._ready, key=lambda k: (abs(k - mm), k))]
+        return plan
+
     # ----------------------------------------------------------------- control
     def act(self, obs: Observation) -> Array:
         """Solve the QP and return its first move (rad, paper order)."""
+        cmd = self._act(obs)
+        self.leveller.sent(cmd, obs)  # the servo replay sees every target, whatever the mode
+        return cmd
+
+    def _act(self, obs: Observation) -> Array:
+        self.mode = "fault springs"
         if self._loop_dt and self.settings.dt != obs.dt:
             self.settings = dataclasses.replace(self.settings, dt=obs.dt)
             self.qp = None
@@ -331,6 +397,15 @@ class MPCController:
             self._last = cmd.copy()
             self._plan = None
             return cmd
+        self._build_plans(obs)
+        self.mode = "levelling springs"
+        if not self.gate.manoeuvre(obs, mon.imu_trusted):  # no square face ahead: the levelling springs, no plan
+            cmd = self.leveller.command(obs, mon)
+            self._last = cmd.copy()
+            self._started = True
+            self._plan = None
+            return cmd
+        self.mode = "qp"
         if mon.imu_trusted:
             self._trusted = (obs.pitch, obs.roll)
         else:
@@ -451,7 +526,9 @@ def make_mpc(
 def mpc_sources(
     config: str | Path | None = None, settings: MPCSettings | None = None, monitor: bool = True, **overrides: Any
 ) -> list[Path]:
-    """The files :func:`make_mpc` reads with these options: its YAML, and the PID's when it follows its schedule.
+    """The files :func:`make_mpc` reads with these options: its YAML, the terrain settings', the PID's.
+
+    (The PID's only when it follows its schedule.)
 
     ``reference: schedule`` builds the shipped PID for its pose schedule (:class:`MPCController`), so that
     YAML decides the episode too.
@@ -464,6 +541,10 @@ def mpc_sources(
             settings = MPCSettings.load(files[0])
         except (OSError, ValueError):
             return files  # building fails with its own message; the file's bytes are still fingerprinted
+    if files:
+        from suspension.controllers import terrain_mode
+
+        files.append(Path(terrain_mode.DEFAULT_CONFIG))  # the terrain block's default
     if overrides.get("reference", settings.reference) == "schedule":
         files.append(Path(PID_CONFIG))
     return files

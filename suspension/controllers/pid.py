@@ -5,7 +5,7 @@ Command. Per side ``s`` (left, right) the front and rear link targets are
     u_s = u_ff(d, h) + m_p * v_p + sigma_s * m_r * v_r,
 
     v_p = -g(d) * (kp e_p + ki I_p + kd de_p),     e_p = pitch (estimated),
-    v_r = -(roll_kp e_r + roll_ki I_r + roll_kd de_r),   e_r = roll,
+    v_r = -(roll_kp e_r + roll_ki I_r + roll_kd de_r),   e_r = z(roll),
 
 where ``m_p = (pitch_mix_front, pitch_mix_rear)`` moves front and rear links
 against each other, ``m_r`` the same on one side against the other
@@ -13,7 +13,9 @@ against each other, ``m_r`` the same on one side against the other
 through a first-order low-pass (``rate_filter_tau``; never a finite difference
 of a noisy angle), and ``g(d)`` schedules the pitch gain on the distance ``d``
 to the face (piecewise linear through ``gain_knots``; 1 beyond ``ff_range``
-and with no face).
+and with no face); ``z`` is the terrain settings' deadband
+(:func:`~suspension.controllers.terrain_mode.deadband`: an IMU mount a degree off
+in roll is not levelled).
 
 Signs. On flat ground a positive front link angle against a negative rear one
 *lowers* the nose: the quasi-static model's Jacobian
@@ -35,6 +37,12 @@ it meets the face and leans the chassis while the rover spans the step. It is
 a piecewise-linear schedule of (front, rear) link angles over ``ff_distance``,
 scaled by ``h / ff_height_ref`` (zero for no face or a drop), identical on
 both sides.
+
+Terrain (:mod:`suspension.controllers.terrain_mode`). The law above runs where
+the preview shows a square face across both tracks (the case its schedule was
+written for); elsewhere (no face, one track stepping up, a ramp, rocks) the
+servos act as levelling springs. The loops above keep running there, so that
+their state at a face is what it was before the gate.
 
 Limits. The sum is rate limited (``rate_limit``), clipped to +/-37 deg and into
 the five-bar's reachable set. Anti-windup: an integrator only integrates while
@@ -61,6 +69,7 @@ The gains and schedule come from ``configs/pid.yaml``, produced by
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,6 +77,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from suspension.controllers.monitor import FaultMonitor, MonitorSettings
+from suspension.controllers.terrain_mode import FaceGate, Leveller, TerrainSettings, deadband
 from suspension.settings import SettingsError, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT, shipped_fivebar
 from suspension.task.observation import Observation
@@ -122,6 +132,9 @@ class PIDSettings:
     """Step height the feedforward is written for, m; other heights scale it linearly."""
     ff_range: float = 1.5
     """Feedforward acts only within this distance of the face, m (beyond: zero)."""
+    terrain: TerrainSettings = field(default_factory=TerrainSettings.load)
+    """Where the law above runs (a square face on the preview) and the levelling springs elsewhere
+    (:mod:`suspension.controllers.terrain_mode`)."""
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd", "roll_kp", "roll_ki", "roll_kd"):
@@ -177,11 +190,18 @@ class PIDController:
         self._g_d = np.asarray(s.gain_distance, float)
         self._g_k = np.asarray(s.gain_knots, float)
         self.monitor = FaultMonitor()
+        self.gate = FaceGate(s.terrain)
+        self._roll_deadband = math.radians(s.terrain.deadband_deg)
+        self.leveller = Leveller(s.terrain)
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
         """Clear integrators, filters and the last command (the controller is deterministic)."""
         del seed
+        self.gate.reset()
+        self.leveller.reset()
+        self.mode = ""
+        """What the last :meth:`act` ran: ``pid``, ``levelling springs`` or ``fault springs``."""
         self._pitch = _Loop()
         self._roll = _Loop()
         self._last: Array | None = None
@@ -233,6 +253,12 @@ class PIDController:
 
     def act(self, obs: Observation) -> Array:
         """Link targets (rad, paper order) for one observation (integrators and limits use ``obs.dt``)."""
+        cmd = self._act(obs)
+        self.leveller.sent(cmd, obs)  # the servo replay sees every target, whatever the mode
+        return cmd
+
+    def _act(self, obs: Observation) -> Array:
+        self.mode = "fault springs"
         s, dt = self.settings, obs.dt
         self.monitor.observe(obs)
         obs = self.monitor.clean(obs)
@@ -243,10 +269,18 @@ class PIDController:
         g = self.gain(obs.distance, obs.obstacle_height)
         if self.monitor.imu_trusted:
             vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, (s.kp, s.ki, s.kd), self._sat_p, dt)
-            vr = self._pid(self._roll, obs.roll, obs.roll_rate, (s.roll_kp, s.roll_ki, s.roll_kd), self._sat_r, dt)
+            e_r = deadband(obs.roll, self._roll_deadband)  # not the IMU mount's error (terrain_mode)
+            vr = self._pid(self._roll, e_r, obs.roll_rate, (s.roll_kp, s.roll_ki, s.roll_kd), self._sat_r, dt)
             self._vp, self._vr = vp, vr
         else:
             vp, vr = self._vp, self._vr  # frozen feedback on a stale or implausible IMU
+        self.mode = "levelling springs"
+        if not self.gate.manoeuvre(obs, self.monitor.imu_trusted):  # no square face ahead: the levelling springs
+            cmd = self.leveller.command(obs, self.monitor)
+            self._sat_p = self._sat_r = 0.0
+            self._last = cmd.copy()
+            return cmd
+        self.mode = "pid"
         ff_f, ff_r = self.feedforward(obs.distance, obs.obstacle_height)
         raw = np.empty(4)
         for sign, (rear, front) in ((1.0, (0, 2)), (-1.0, (1, 3))):
@@ -290,9 +324,14 @@ def make_pid(
 
 
 def pid_sources(config: str | Path | None = None, settings: PIDSettings | None = None, **kwargs: object) -> list[Path]:
-    """The files :func:`make_pid` reads with these options: its YAML, unless ``settings`` are given."""
+    """The files :func:`make_pid` reads with these options: its YAML and the terrain settings'.
+
+    (The terrain file is its ``terrain`` block's default.) None when ``settings`` are given.
+    """
+    from suspension.controllers import terrain_mode
+
     # DEFAULT_CONFIG is read at call time, as make_pid reads it.
-    return [] if settings is not None else [Path(config or DEFAULT_CONFIG)]
+    return [] if settings is not None else [Path(config or DEFAULT_CONFIG), Path(terrain_mode.DEFAULT_CONFIG)]
 
 
 __all__ = ["DEFAULT_CONFIG", "PIDController", "PIDSettings", "make_pid", "pid_sources"]

@@ -303,8 +303,9 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         base = dataclasses.replace(self._scenario, step_height=height)
         world = self._protocol.world(base, episode_seed)
         self._loop = loop = build_loop(world, "servo", episode_seed)
-        # No policy observation reads the terrain preview yet: skip its scans (the rest is the same bit for bit).
-        loop.perception.sense_preview = False
+        # No policy observation reads the terrain preview yet: skip its scans (the rest is the same bit for bit),
+        # unless a residual's base controller reads it (the classical controllers' face gate does).
+        loop.perception.sense_preview = self.head.base is not None
         sim = loop.sim
         obs = loop.reset(seed=episode_seed, speed=world.speed)
         self.head.reset(seed=episode_seed)

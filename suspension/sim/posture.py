@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -281,12 +282,19 @@ def plan_postures(
     Raises:
         ValueError: the height is not positive, or some point of the climb has no feasible pose.
     """
+    points = list(_climb_points(height, solver or FloorSolver(), path_points))
+    return _plan_from_points(height, points, tol=tol, pitch_weight=pitch_weight)
+
+
+_ClimbPoint = tuple[float, Array, Array, Array]
+
+
+def _climb_points(height: float, fs: FloorSolver, path_points: int) -> Iterator[_ClimbPoint]:
+    """Each climb point's progress and feasible poses ``(s, pitch, front, rear)``, one search per item."""
     if not height > 0.0:
         raise ValueError(f"height={height!r} is out of range: the posture plan needs a step up (> 0 m)")
-    fs = solver or FloorSolver()
     r = fs.radius
     path = climb_path(height, path_points, r)
-    points = []
     for w in range(3):
         for p in path:
             th, tf, tr = fs.crossings(w, (float(p[0]), float(p[1])), height)
@@ -294,14 +302,35 @@ def plan_postures(
                 raise ValueError(
                     f"no reachable pose keeps the wheels on a {height:g} m step with the {WHEEL_NAMES[w]} at {p}"
                 )
-            points.append((w + (float(p[1]) - r) / height, th, tf, tr))
+            yield (w + (float(p[1]) - r) / height, th, tf, tr)
+
+
+def _plan_from_points(height: float, points: list[_ClimbPoint], *, tol: float, pitch_weight: float) -> PosturePlan:
+    """The dynamic programme of :func:`plan_postures` over the climb points' feasible poses."""
+    steps = _plan_steps(height, points, tol=tol, pitch_weight=pitch_weight)
+    while True:
+        plan = next(steps)
+        if plan is not None:
+            return plan
+
+
+_DP_POINTS_PER_PIECE = 4
+"""Climb points of the dynamic programme per piece of a :class:`PlanBuild` (about 1 ms each)."""
+
+
+def _plan_steps(
+    height: float, points: list[_ClimbPoint], *, tol: float, pitch_weight: float
+) -> Iterator[PosturePlan | None]:
+    """:func:`_plan_from_points` in pieces: ``None`` after every few points of the programme, then the plan."""
     floor = max(float(np.min(np.abs(th))) for _, th, _, _ in points)
     # Dynamic programme: cost-to-come over each point's admissible poses.
     prev_u = np.zeros((1, 2))
     prev_cost = np.zeros(1)
     back: list[Array] = []
     kept: list[tuple[Array, Array, Array]] = []
-    for _, th, tf, tr in points:
+    for i, (_, th, tf, tr) in enumerate(points):
+        if i and i % _DP_POINTS_PER_PIECE == 0:
+            yield None
         keep = np.abs(th) <= floor + tol
         th_k, tf_k, tr_k = _thin(th[keep], tf[keep], tr[keep], _PLAN_CANDIDATES)
         u = np.stack([tf_k, tr_k], axis=1)
@@ -324,15 +353,79 @@ def plan_postures(
     s = np.array([p[0] for p in points])
     # The end of one wheel's climb and the start of the next share a progress value: nudge so interp is defined.
     s = s + 1e-9 * np.arange(len(s))
-    return PosturePlan(
+    yield PosturePlan(
         height=float(height), progress=s, theta_front=tf_out, theta_rear=tr_out, pitch=th_out, floor=floor
     )
 
 
-@functools.lru_cache(maxsize=32)
+_PLANS: dict[int, PosturePlan] = {}
+"""The shipped rover's posture plans built in this process, by step height in whole millimetres."""
+_PLANS_KEPT = 64
+
+
 def shipped_posture_plan(height_mm: int) -> PosturePlan:
     """:func:`plan_postures` for the shipped rover, cached per step height in whole millimetres."""
-    return plan_postures(height_mm / 1000.0, _shipped_solver())
+    plan = _PLANS.get(height_mm)
+    if plan is None:
+        plan = plan_postures(height_mm / 1000.0, _shipped_solver())
+        _keep(height_mm, plan)
+    return plan
+
+
+def _keep(height_mm: int, plan: PosturePlan) -> None:
+    if len(_PLANS) >= _PLANS_KEPT:
+        del _PLANS[next(iter(_PLANS))]  # the oldest
+    _PLANS[height_mm] = plan
+
+
+class PlanBuild:
+    """The shipped rover's posture plan of one height, built a climb point per :meth:`advance` call.
+
+    A controller calls :meth:`advance` once per control period: each call runs at most one least-pitch
+    search or a few points of the dynamic programme (3 ms median, under 6 ms here), so no period
+    stalls on a whole plan (about 0.4 s of searches and 0.1 s of programme). The
+    plan is handed over on the :data:`CALLS`-th call whether or not this process had built it before
+    (then the calls only count): when a plan becomes available depends on the episode alone, never on
+    which episodes ran earlier in the process, so the same seed gives the same episode bit for bit.
+    """
+
+    CALLS = 3 * PLAN_PATH_POINTS + -(-3 * PLAN_PATH_POINTS // _DP_POINTS_PER_PIECE)
+    """Calls until the plan is handed over: one per climb point's search, then the dynamic programme in
+    pieces of a few points."""
+
+    def __init__(self, height_mm: int) -> None:
+        """Start the build for a step ``height_mm`` mm high (> 0)."""
+        if height_mm <= 0:
+            raise ValueError(f"height_mm={height_mm!r} is out of range: a posture plan needs a step up (> 0 mm)")
+        self.height_mm = height_mm
+        self.calls = 0
+        self._points: list[_ClimbPoint] = []
+        self._search: Iterator[_ClimbPoint] | None = None
+        self._steps: Iterator[PosturePlan | None] | None = None
+        self._plan: PosturePlan | None = None
+
+    def advance(self) -> PosturePlan | None:
+        """Do the next piece of the build; the plan from the :data:`CALLS`-th call on, else ``None``."""
+        self.calls += 1
+        if self._plan is None:
+            self._plan = _PLANS.get(self.height_mm)
+        if self._plan is None:
+            if self._steps is None:
+                if self._search is None:
+                    self._search = _climb_points(self.height_mm / 1000.0, _shipped_solver(), PLAN_PATH_POINTS)
+                point = next(self._search, None)
+                if point is not None:
+                    self._points.append(point)
+                    return None  # the searches end well before CALLS: the programme's pieces follow
+                self._steps = _plan_steps(
+                    self.height_mm / 1000.0, self._points, tol=PLAN_TOLERANCE, pitch_weight=PLAN_PITCH_WEIGHT
+                )
+            plan = next(self._steps)
+            if plan is not None:
+                self._plan = plan
+                _keep(self.height_mm, plan)
+                self._points = []
+        return self._plan if self.calls >= self.CALLS else None
 
 
 @functools.cache
