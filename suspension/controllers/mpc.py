@@ -177,7 +177,6 @@ class MPCController:
         self.solve_times: list[float] = []
         self.monitor = FaultMonitor()
         self.gate = FaceGate(self.settings.terrain)
-        self._roll_deadband = math.radians(self.settings.terrain.deadband_deg)  # not the IMU mount's error
         self.leveller = Leveller(self.settings.terrain)
         self.reset()
 
@@ -237,7 +236,8 @@ class MPCController:
         return Stages(
             a_pitch=(obs.pitch - pitch0) * fade + o[:, 0],
             J_pitch=o[:, 1:5],
-            a_roll=deadband(obs.roll - roll0, self._roll_deadband) * fade + o[:, 5],
+            # The deadband: an IMU mount's error is not levelled (terrain_mode).
+            a_roll=deadband(obs.roll - roll0, self.leveller.deadband) * fade + o[:, 5],
             J_roll=o[:, 6:10],
             a_contact=o[:, 10:16],
             J_contact=o[:, 16:40].reshape(N, 6, 4),

@@ -69,7 +69,6 @@ The gains and schedule come from ``configs/pid.yaml``, produced by
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -191,7 +190,6 @@ class PIDController:
         self._g_k = np.asarray(s.gain_knots, float)
         self.monitor = FaultMonitor()
         self.gate = FaceGate(s.terrain)
-        self._roll_deadband = math.radians(s.terrain.deadband_deg)
         self.leveller = Leveller(s.terrain)
         self.reset()
 
@@ -269,7 +267,7 @@ class PIDController:
         g = self.gain(obs.distance, obs.obstacle_height)
         if self.monitor.imu_trusted:
             vp = g * self._pid(self._pitch, obs.pitch, obs.pitch_rate, (s.kp, s.ki, s.kd), self._sat_p, dt)
-            e_r = deadband(obs.roll, self._roll_deadband)  # not the IMU mount's error (terrain_mode)
+            e_r = deadband(obs.roll, self.leveller.deadband)  # not the IMU mount's error (terrain_mode)
             vr = self._pid(self._roll, e_r, obs.roll_rate, (s.roll_kp, s.roll_ki, s.roll_kd), self._sat_r, dt)
             self._vp, self._vr = vp, vr
         else:

@@ -259,7 +259,8 @@ class Leveller:
     def __init__(self, settings: TerrainSettings) -> None:
         """Bind the settings."""
         self.settings = settings
-        self._deadband = math.radians(settings.deadband_deg)
+        self.deadband = math.radians(settings.deadband_deg)
+        """The deadband, rad (the controllers' roll feedback at a square face uses it too)."""
         self._limit = math.radians(settings.limit_deg)
         self.servo = ServoReplay()
         self.reset()
@@ -281,7 +282,7 @@ class Leveller:
         """The rest pose the springs pull towards now (rad, paper order)."""
         s = self.settings
         if trusted:
-            ep, er = deadband(obs.pitch, self._deadband), deadband(obs.roll, self._deadband)
+            ep, er = deadband(obs.pitch, self.deadband), deadband(obs.roll, self.deadband)
             lim = self._limit
             a_p = s.pitch_kp * ep + s.pitch_ki * self._int_p
             a_r = s.roll_kp * er + s.roll_ki * self._int_r
