@@ -141,7 +141,7 @@ def _rl() -> Expect:
     from suspension.task import splits
     from suspension.training import seeds
 
-    targets = {"success": seeds.SUCCESS_TARGET, "margin_below_passive_deg": seeds.MARGIN_TARGET}
+    targets = {"success": seeds.SUCCESS_TARGET, "floor_factor": seeds.FLOOR_FACTOR}
     summary = {
         "algo": "sac",
         "worlds": "",

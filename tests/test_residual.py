@@ -96,7 +96,7 @@ def test_symmetric_targets_are_equal_left_and_right_and_bounded():
 @pytest.mark.parametrize(
     "bad, match",
     [
-        ({"form": "delta"}, "action form"),
+        ({"form": "rate"}, "action form"),
         ({"scale_deg": 0.0}, "scale_deg"),
         ({"scale_deg": 90.0}, "scale_deg"),
         ({"form": "residual", "base": "sac"}, "action base"),

@@ -27,6 +27,7 @@ def _rows(peaks, outcome="stalled"):
             "crossed": math.isfinite(p),
             "peak_pitch_deg": p,
             "peak_roll_deg": 0.1,
+            "floor_deg": 14.61,
         }
         for i, p in enumerate(peaks)
     ]
@@ -55,16 +56,18 @@ def test_seed_record_counts_failures_and_pairs_only_shared_crossings():
     assert rec["crossed"] == 19 and rec["failures"] == {"stalled": 1}
     assert rec["mean_peak_pitch_deg"] == pytest.approx(14.5)
     assert rec["minus_pid"]["mean"] == pytest.approx(-0.5) and rec["minus_pid"]["excluded"] == 1
-    assert rec["meets_success"] and rec["meets_margin"]  # 19/20 = 95 %, 2.5 deg below passive
+    assert rec["meets_success"] and rec["meets_peak"]  # 19/20 = 95 %, under 1.05 x 14.61 = 15.34 deg
+    assert rec["at_or_below_pid"]
 
 
 @pytest.mark.parametrize(
-    "peaks, success, margin",
-    [([14.5] * 18 + [float("nan")] * 2, False, True), ([15.5] * 20, True, False), ([15.0] * 20, True, True)],
+    "peaks, success, peak",
+    [([14.5] * 18 + [float("nan")] * 2, False, True), ([15.4] * 20, True, False), ([15.3] * 20, True, True)],
 )
-def test_seed_targets_flip_with_the_claim(peaks, success, margin):
+def test_seed_targets_flip_with_the_claim(peaks, success, peak):
     rec = seed_record(_rows(peaks), {"passive": _rows([17.0] * 20), "pid": _rows([15.0] * 20)})
-    assert (rec["meets_success"], rec["meets_margin"]) == (success, margin)
+    assert (rec["meets_success"], rec["meets_peak"]) == (success, peak)
+    assert rec["peak_target_deg"] == pytest.approx(1.05 * 14.61)
 
 
 def test_rliable_aggregate_is_seeded_and_skips_failures():

@@ -14,15 +14,18 @@ from test_residual import RESIDUAL, ZeroModel
 
 from suspension.controllers import available, make
 from suspension.controllers.sac import PolicyLoadError, SacController, load_model, shipped_policy_path
-from suspension.evaluation.harness import evaluate
+from suspension.evaluation.harness import evaluate, run_episode
 from suspension.settings import SettingsError
 from suspension.task.scenario import Scenario
 from suspension.training.cli import main as train_main
-from suspension.training.config import ALGOS, load_config, override
+from suspension.training.config import ALGOS, default_config_path, load_config, override
+
+RESIDUAL_ROUTE = default_config_path("sac").parent / "routes" / "sac_residual.yaml"
+"""The residual-on-the-PID route (v0), whose zero action is the PID."""
 
 
-def _tiny(algo: str):  # type: ignore[no-untyped-def]
-    cfg = load_config(algo)
+def _tiny(algo: str, path: Path | None = None):  # type: ignore[no-untyped-def]
+    cfg = load_config(algo, path)
     if algo == "ppo":
         algo_cfg = dataclasses.replace(cfg.algo, n_steps=64, batch_size=32, n_epochs=1)
     else:
@@ -88,9 +91,9 @@ def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path, capsy
     run = override(_tiny(algo), train={"actor_freeze_steps": 10_000}) if algo == "sac" else _tiny(algo)
     result = train(algo, run, tmp_path, argv=["test"])
     err = capsys.readouterr().err
-    # 300 requested: whole rollouts of 64 steps on one env (every packaged config's train_freq, PPO's tiny
-    # n_steps) make 320.
-    steps = 320
+    # 300 requested: whole rollouts of 64 steps on one env (the v0 configs' train_freq, PPO's tiny n_steps)
+    # make 320; the v1 configs update every step.
+    steps = 300 if getattr(run.algo, "train_freq", 64) == 1 else 320
     assert result.requested == 300 and result.steps == steps
     assert f"{steps}/{steps}" in err and f"{steps + 1}/" not in err and "step [" not in err  # ends at its total
     assert result.final_model.is_file()
@@ -120,12 +123,14 @@ def test_tiny_training_run_saves_loadable_model(algo: str, tmp_path: Path, capsy
 
 
 def _tiny_yaml(tmp_path: Path, algo: str = "sac", **train: object) -> Path:
-    """The tiny run's configuration as a YAML file for the command line."""
+    """The tiny run's configuration as a YAML file for the command line (SAC: the residual route's, whose
+    rollouts of 64 steps round 300 requested steps up to 320)."""
     import yaml
 
     from suspension.training.config import config_dict
 
-    cfg = override(_tiny(algo), train=dict(train)) if train else _tiny(algo)
+    base = _tiny(algo, RESIDUAL_ROUTE if algo == "sac" else None)
+    cfg = override(base, train=dict(train)) if train else base
     data = config_dict(algo, cfg)
     del data["algo_name"]
     path = tmp_path / f"{algo}.yaml"
@@ -530,34 +535,53 @@ def test_shipped_policy_metadata_records_command_seed_config() -> None:
 def test_shipped_policy_record_is_its_runs_own() -> None:
     # The run wrote it: the split it trained, validated and tested on, the kept file, the test worlds.
     meta = json.loads(shipped_policy_path().with_suffix(".json").read_text())
-    assert meta["command"].startswith("suspension-train --algo sac --seeds 0-4") and "--ship" in meta["command"]
+    assert meta["command"].startswith("suspension-train --algo sac --seeds 0-") and "--ship" in meta["command"]
     assert meta["seeds"] == "train seeds 1000-9999; validation seeds 10000-19999; test seeds 0-999"
     assert meta["config"]["env"]["protocol"] == "field" and meta["config"]["train"]["eval_seed"] == 10_000
     assert all(r["seed"] in range(10_000, 20_000) for r in meta["evaluation"])
     assert [r["seed"] for r in meta["test"]["rows"]] == list(range(20))
 
 
-def test_shipped_policy_does_not_roll_a_square_step() -> None:
-    # Symmetric by construction: on a step square to the path the roll is the PID's (about 0.1 deg).
-    m = evaluate("sac", Scenario(step_height=0.32), episodes=1).episodes[0].metrics
-    assert m["peak_roll_deg"] <= 1.0, m["peak_roll_deg"]
-
-
-def test_shipped_policy_crosses_the_32cm_step() -> None:
-    result = evaluate("sac", Scenario(step_height=0.32), episodes=1)
-    m = result.episodes[0].metrics
-    assert m["crossed"] and not m["flipped"], m
-    assert m["peak_pitch_deg"] < 20.0
-
-
-def test_shipped_policy_is_the_untrained_start_so_its_episode_is_the_pids() -> None:
-    # docs/training.md: validation kept the untrained residual (the PID) on the shipped seed, so the shipped policy's
-    # rows equal the PID's. A learned policy shipped later fails this, and docs/training.md must say what it gains.
+def test_shipped_policy_is_learned_from_scratch() -> None:
+    # A trained checkpoint (not the start) of the packaged configuration: the v1 task, absolute link targets, no
+    # classical controller inside the policy, no demonstrations.
     meta = json.loads(shipped_policy_path().with_suffix(".json").read_text())
-    assert meta["timesteps"] == 1, meta["timesteps"]
-    sac = evaluate("sac", Scenario(step_height=0.32), episodes=1).episodes[0].metrics
-    pid = evaluate("pid", Scenario(step_height=0.32), episodes=1).episodes[0].metrics
-    assert sac["peak_pitch_deg"] == pid["peak_pitch_deg"], (sac["peak_pitch_deg"], pid["peak_pitch_deg"])
+    assert meta["timesteps"] > 1 and meta["kept"] == "best_model.zip"
+    env, train = meta["config"]["env"], meta["config"]["train"]
+    assert env["reward"] == "v1" and env["observation"] == "scaled" and env["action"]["form"] == "absolute"
+    assert train["demo_episodes"] == 0 and train["bc_steps"] == 0 and not train["zero_init_actor"]
+    shipped = load_config("sac")
+    assert env["curriculum"] == dataclasses.asdict(shipped.env.curriculum) and env["v1"]["peak"] == shipped.env.v1.peak
+
+
+def test_shipped_policy_crosses_its_test_worlds_below_the_springs() -> None:
+    # Its own record (the command's test on field test worlds 0-19), re-measured on one world: the figure is the
+    # harness's, not a copy. A policy that stalls, or climbs no better than no control at all, fails here.
+    from suspension.task import protocol
+    from suspension.training.seeds import TestWorlds, score_controller
+
+    meta = json.loads(shipped_policy_path().with_suffix(".json").read_text())
+    rows = meta["test"]["rows"]
+    crossed = [r["peak_pitch_deg"] for r in rows if r["crossed"]]
+    assert len(crossed) >= 19, [r["outcome"] for r in rows]
+    again = score_controller(make("sac"), TestWorlds(episodes=1))[0]
+    # Torch's CPU kernels may round differently on another CPU: the same episode to a hundredth of a degree.
+    assert again["crossed"] == rows[0]["crossed"]
+    assert again["peak_pitch_deg"] == pytest.approx(rows[0]["peak_pitch_deg"], abs=0.05)
+    passive = [
+        run_episode(make("passive"), protocol.load("field").world(Scenario(step_height=0.32), s), s).metrics
+        for s in range(3)
+    ]
+    mine = [r for r in rows[:3] if r["crossed"]]
+    assert np.mean([r["peak_pitch_deg"] for r in mine]) < np.mean([m["peak_pitch_deg"] for m in passive])
+
+
+def test_shipped_policy_is_not_the_pid() -> None:
+    sac = evaluate("sac", Scenario(step_height=0.32), episodes=1).episodes[0]
+    pid = evaluate("pid", Scenario(step_height=0.32), episodes=1).episodes[0]
+    assert abs(sac.metrics["peak_pitch_deg"] - pid.metrics["peak_pitch_deg"]) > 0.01
+    n = min(len(sac.trace["cmd_rl"]), len(pid.trace["cmd_rl"]))
+    assert not np.allclose(sac.trace["cmd_rl"][:n], pid.trace["cmd_rl"][:n], equal_nan=True)
 
 
 def test_unknown_demo_controller_is_refused() -> None:
@@ -594,7 +618,7 @@ def test_periodic_evaluation_runs_every_validation_world_of_every_height() -> No
     from suspension.controllers.residual import ActionSettings
     from suspension.training.train import eval_score, evaluate_model
 
-    cfg = override(load_config("sac"), env={"action": ActionSettings(**RESIDUAL), "protocol": "field"})
+    cfg = override(load_config("sac", RESIDUAL_ROUTE), env={"action": ActionSettings(**RESIDUAL), "protocol": "field"})
     model = ZeroModel(16, 2)
     rows = evaluate_model(model, cfg, (0.26, 0.30), 10_000, episodes=2)
     assert [(r["height"], r["seed"]) for r in rows] == [(0.26, 10_000), (0.26, 10_001), (0.30, 10_000), (0.30, 10_001)]
@@ -622,7 +646,8 @@ def test_eval_at_start_scores_the_untrained_residual_as_the_pid(tmp_path: Path) 
     from suspension.task import protocol
     from suspension.training.train import train
 
-    cfg = override(_tiny("sac"), train={"eval_at_start": True, "zero_init_actor": True, "eval_freq": 1000})
+    route = _tiny("sac", RESIDUAL_ROUTE)
+    cfg = override(route, train={"eval_at_start": True, "zero_init_actor": True, "eval_freq": 1000})
     result = train("sac", cfg, tmp_path, argv=["test"], progress=False)
     rows = (tmp_path / "evaluations.csv").read_text().splitlines()[1:]
     assert len(rows) == 1 and rows[0].startswith("1,")  # the first step, before any update
@@ -632,3 +657,20 @@ def test_eval_at_start_scores_the_untrained_residual_as_the_pid(tmp_path: Path) 
     world = protocol.load("paper").world(Scenario(step_height=0.30), 10_000)
     pid = run_episode(make("pid"), world, 10_000).metrics
     assert kept["peak_pitch_deg"] == pid["peak_pitch_deg"]
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_local_pools_results(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    from suspension.training.seeds import TestWorlds, run_seeds
+
+    cfg = _tiny("sac")
+    worlds = TestWorlds(protocol="paper", height=0.2, episodes=1)
+    local = run_seeds("sac", cfg, tmp_path / "local", [3], jobs=1, worlds=worlds)
+    ray_run = run_seeds("sac", cfg, tmp_path / "ray", [3], jobs=1, worlds=worlds, backend="ray")
+    a = json.loads((tmp_path / "local" / "seed_3" / "test.json").read_text())["rows"]
+    b = json.loads((tmp_path / "ray" / "seed_3" / "test.json").read_text())["rows"]
+    assert a == b and len(a) == 1
+    for key in ("references", "worlds"):
+        assert local[key] == ray_run[key]
+    assert (tmp_path / "ray" / "seed_3" / "final_model.zip").is_file()

@@ -5,6 +5,10 @@
 same way in both. With the normalised action ``a`` in ``[-1, 1]^k``:
 
 * ``form: absolute`` (the paper's): the four link targets are ``u = 37 deg * a``.
+* ``form: delta`` (a rate): each action moves the previous targets,
+  ``u_t = clip(u_{t-1} + s * a, -37 deg, 37 deg)`` with ``s = scale_deg`` per
+  control period, from the rest pose at the start; exploration noise then
+  integrates into held postures instead of 50 Hz jitter.
 * ``form: residual``: a classical controller (``base``, a registry name, e.g. the
   tuned ``pid``) runs every control step on the same observation, and the policy
   corrects it: ``u = clip(u_base + s * a, -37 deg, 37 deg)`` with ``s =
@@ -36,7 +40,7 @@ from suspension.sim.kinematics import LINK_LIMIT
 from suspension.task.observation import OBS_BOUND, Observation
 from suspension.types import Array, clip_in_place
 
-ACTION_FORMS = ("absolute", "residual")
+ACTION_FORMS = ("absolute", "delta", "residual")
 """How an action maps to link targets (module docstring)."""
 _MIRROR = np.array([0, 0, 1, 1])
 """Symmetric actions ``[rear, front]`` to the paper's link order ``[rl, rr, fl, fr]``."""
@@ -47,11 +51,12 @@ class ActionSettings:
     """The policy's action: its form, size and, for a residual, the controller it corrects."""
 
     form: str = "absolute"
-    """``absolute`` (targets = 37 deg x action) or ``residual`` (base controller + ``scale_deg`` x action)."""
+    """``absolute`` (targets = 37 deg x action), ``delta`` (previous targets + ``scale_deg`` x action) or
+    ``residual`` (base controller + ``scale_deg`` x action)."""
     base: str = "pid"
     """Registered controller a residual corrects (ignored when absolute)."""
     scale_deg: float = 8.0
-    """Residual only: the link correction of a full action, deg."""
+    """Residual: the link correction of a full action, deg; delta: the change of a full action per period."""
     symmetric: bool = False
     """Two actions (rear, front), each applied to the left and right link alike (no roll by construction)."""
 
@@ -93,6 +98,8 @@ class ActionHead:
         self._scale = LINK_LIMIT if s.form == "absolute" else float(np.radians(s.scale_deg))
         self._rest = np.zeros(4)
         self.command = self._rest
+        self.last = self._rest
+        """The targets of the latest :meth:`targets` call (rad; the rest pose after :meth:`reset`)."""
         """The base command of the latest :meth:`observe` (rad; the rest pose when absolute)."""
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -100,6 +107,7 @@ class ActionHead:
         if self.base is not None:
             self.base.reset(seed=seed)
         self.command = self._rest
+        self.last = self._rest
 
     def observe(self, obs: Observation) -> Array:
         """Run the base controller on this step's observation (every step, far or near); its command."""
@@ -119,6 +127,10 @@ class ActionHead:
         a = clip_in_place(np.array(action, dtype=np.float64).reshape(self.settings.size), -1.0, 1.0)
         if self.settings.symmetric:
             a = a[_MIRROR]
-        if self.base is None:
-            return a * self._scale
-        return clip_in_place(self.command + a * self._scale, -LINK_LIMIT, LINK_LIMIT)
+        if self.settings.form == "delta":
+            self.last = clip_in_place(self.last + a * self._scale, -LINK_LIMIT, LINK_LIMIT)
+        elif self.base is None:
+            self.last = a * self._scale
+        else:
+            self.last = clip_in_place(self.command + a * self._scale, -LINK_LIMIT, LINK_LIMIT)
+        return self.last.copy()  # the caller may clip its copy into the reachable set; the head keeps its own

@@ -70,12 +70,14 @@ def _algo_of(path: Path) -> str:
     except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, UnicodeDecodeError, OSError) as exc:
         raise PolicyLoadError(f"policy file {path} is not a stable-baselines3 model zip: {exc}") from exc
     module = str(data.get("policy_class", {}).get("__module__", ""))
-    for algo in ("sac", "td3", "ppo"):
+    for algo in ("sac", "tqc", "crossq", "td3", "ppo"):
         if f".{algo}." in module:
             return algo
     if module.endswith("common.policies"):  # PPO saves the generic ActorCriticPolicy
         return "ppo"
-    raise PolicyLoadError(f"policy file {path}: unsupported policy class module {module!r} (SAC, TD3, DDPG or PPO)")
+    raise PolicyLoadError(
+        f"policy file {path}: unsupported policy class module {module!r} (SAC, TQC, CrossQ, TD3, DDPG or PPO)"
+    )
 
 
 def _task_settings(path: Path) -> dict[str, Any]:
@@ -129,7 +131,12 @@ def _load(p: Path) -> tuple[Any, str]:
     algo = _algo_of(p)
     import stable_baselines3 as sb3  # heavy (torch): only when a policy is loaded
 
-    cls: Any = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+    classes: dict[str, Any] = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
+    if algo in ("tqc", "crossq"):
+        import sb3_contrib
+
+        classes.update(tqc=sb3_contrib.TQC, crossq=sb3_contrib.CrossQ)
+    cls = classes[algo]
     try:
         model = cls.load(str(p), device="cpu")
     except Exception as exc:  # SB3 raises many types on a damaged zip
@@ -155,6 +162,7 @@ class SacController:
         act_distance: float | None = None,
         action: ActionSettings | None = None,
         monitor: bool = True,
+        action_repeat: int | None = None,
     ) -> None:
         """Load the policy.
 
@@ -167,6 +175,7 @@ class SacController:
             action: The action's form and size (:mod:`suspension.controllers.residual`); default: the
                 saved task settings, else absolute link targets.
             monitor: Fault detection and the safe behaviour (``False``: off, for comparison).
+            action_repeat: Periods each v1 action is held for; default: the saved task settings, else 1.
         """
         # Bound once: act() runs every control step.
         self._to_input = observation_vector
@@ -197,7 +206,8 @@ class SacController:
             if observation is None:
                 raise PolicyLoadError(
                     f"policy {self.policy_path}: observation size {n} fits no observation mode of the task "
-                    f"(paper: {observation_size('paper')}, full: {observation_size('full')})"
+                    f"(paper: {observation_size('paper')}, full: {observation_size('full')}, "
+                    f"scaled: {observation_size('scaled')})"
                 )
         elif observation_size(observation) != n:
             raise PolicyLoadError(f"policy {self.policy_path} takes {n} observations, not {observation!r}")
@@ -211,14 +221,21 @@ class SacController:
         self.act_distance = float(
             act_distance if act_distance is not None else settings.get("act_distance", ACT_DISTANCE)
         )
+        self.action_repeat = int(action_repeat if action_repeat is not None else settings.get("action_repeat", 1))
         self.monitor = FaultMonitor(MonitorSettings(enabled=monitor))
         self._trusted: tuple[float, float] = (0.0, 0.0)
+        self._acting = False
+        self._period = 0
+        self._held: Array | None = None
 
     def reset(self, *, seed: int | None = None) -> None:
         """Deterministic policy: the fault monitor and a residual's base controller are reset."""
         self.head.reset(seed=seed)
         self.monitor.reset()
         self._trusted = (0.0, 0.0)
+        self._acting = False
+        self._period = 0
+        self._held = None
 
     def act(self, obs: Observation) -> Array | None:
         """Far from the face the rest pose (or a residual's base command), else the policy's deterministic action."""
@@ -227,7 +244,16 @@ class SacController:
         mon = self.monitor
         mon.observe(obs)
         obs = mon.clean(obs)
-        if obs.distance > self.act_distance or obs.distance >= NO_OBSTACLE_DISTANCE:
+        if self.observation == "scaled":
+            # Version 1's rule, as in its env: the policy takes over at act_distance and keeps acting to the end,
+            # deciding every action_repeat periods and holding its targets in between.
+            self._acting = self._acting or obs.distance <= self.act_distance
+            if not self._acting:
+                return mon.command(base, obs)
+            self._period += 1
+            if self._held is not None and (self._period - 1) % self.action_repeat:
+                return mon.command(self._held.copy(), obs)
+        elif obs.distance > self.act_distance or obs.distance >= NO_OBSTACLE_DISTANCE:
             return mon.command(base, obs)
         if mon.imu_trusted:
             self._trusted = (obs.pitch, obs.roll)
@@ -237,8 +263,10 @@ class SacController:
                 links[i] = angle
             pitch, roll = (obs.pitch, obs.roll) if mon.imu_trusted else self._trusted
             obs = dataclasses.replace(obs, pitch=pitch, roll=roll, link_angles=links)
-        x = self._to_input(obs, self.observation)
+        x = self._to_input(obs, self.observation, self.head.last)
         f = self.head.features()
         action, _ = self.model.predict(np.concatenate([x, f]) if f.size else x, deterministic=True)
         a = np.asarray(action, dtype=float)
-        return mon.command(self.head.targets(a) if np.all(np.isfinite(a)) else None, obs)
+        targets = self.head.targets(a) if np.all(np.isfinite(a)) else None
+        self._held = targets
+        return mon.command(targets, obs)

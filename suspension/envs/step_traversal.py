@@ -75,6 +75,20 @@ rover stalled against the face teaches nothing more, and the paper reward keeps
 the paper's rule alone.
 
 The ``-v0`` suffix names this observation and reward; change it when either changes.
+
+**Version 1** (``suspension/StepTraversal-v1``, :data:`V1_DEFAULTS`): the same
+class with ``reward: v1`` (:mod:`suspension.task.reward_v1`: any crossing above
+any failure, a lower peak above a higher one, terms of order one, a stall or
+timeout a terminal failure, a crossing ending one settle second after the
+harness's criterion as a harness episode does), ``observation: scaled``
+(:mod:`suspension.task.observation`: every value on a unit scale, the previous
+link targets and the 2 x 28 terrain preview, so the lidar's preview is sensed),
+the field protocol and a run-up pool (:mod:`suspension.envs.runups`: a reset
+whose ``(world, height)`` was simulated before restores a copy of it, the same
+episode bit for bit). A ``curriculum`` (:mod:`suspension.task.curriculum`, off
+unless set) draws each reset's world and its step height from the worlds'
+levels instead of ``height_range`` and the training seeds, and moves the level
+by the episode's outcome. v0's settings keep v0's behaviour exactly.
 """
 
 from __future__ import annotations
@@ -91,11 +105,13 @@ from numpy.typing import NDArray
 from suspension.controllers.residual import ActionHead, ActionSettings
 from suspension.estimation.factory import DEFAULT_ESTIMATOR
 from suspension.settings import check_choice, check_range
+from suspension.sim.physics import PhysicsSettings
 from suspension.sim.rover import SPEED_RANGE, SimSnapshot, SimulationError
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.sim.terrain import APPROACH_RANGE, STEP_HEIGHT_RANGE, Face
 from suspension.task import protocol as protocols
-from suspension.task import rules, splits
+from suspension.task import reward_v1, rules, splits
+from suspension.task.curriculum import Curriculum, CurriculumSettings
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.observation import (
     OBS_BOUND,
@@ -104,6 +120,7 @@ from suspension.task.observation import (
     observation_size,
     observation_vector,
 )
+from suspension.task.reward_v1 import V1State, V1Weights
 from suspension.task.rules import (
     CRASH_REWARD,
     PAPER_STEPS,
@@ -114,8 +131,21 @@ from suspension.task.scenario import Scenario
 from suspension.types import clip_in_place
 
 ENV_ID = "suspension/StepTraversal-v0"
-"""The registered gymnasium id."""
-REWARDS = ("paper", "shaped")
+"""The registered gymnasium id of the paper's task (observation, reward and episode of v0)."""
+ENV_ID_V1 = "suspension/StepTraversal-v1"
+"""The registered id of version 1: the ``v1`` reward, the ``scaled`` observation, the run-up pool
+(:func:`v1_settings`)."""
+REWARDS = ("paper", "shaped", "v1")
+V1_DEFAULTS: dict[str, Any] = {
+    "reward": "v1",
+    "observation": "scaled",
+    "protocol": "field",
+    "act_distance": 1.2,
+    "pool": 512,
+}
+"""What ``suspension/StepTraversal-v1`` sets beyond :class:`EnvSettings`' defaults (``gym.make`` kwargs)."""
+V1_TERMS = reward_v1.TERMS
+"""Names of the v1 reward's terms, as reported in ``info`` (``reward_<name>``)."""
 PAPER_HEIGHTS = (0.25, 0.32)
 """The paper's step-height range, m."""
 RENDER_MODES = ("rgb_array", "human")
@@ -173,9 +203,10 @@ class EnvSettings:
     """The task's settings."""
 
     reward: str = "paper"
-    """``paper`` (sparse, the paper's) or ``shaped``."""
+    """``paper`` (sparse, the paper's), ``shaped`` or ``v1`` (any crossing above any failure, O(1) terms)."""
     observation: str = "paper"
-    """``paper`` (4 values) or ``full`` (adds link angles and rates)."""
+    """``paper`` (4 values), ``full`` (adds link angles and rates) or ``scaled`` (everything on a unit scale,
+    the previous targets and the terrain preview: :mod:`suspension.task.observation`)."""
     height_range: tuple[float, float] = PAPER_HEIGHTS
     """Step heights are drawn uniformly from this range each reset, m."""
     approach: float = 3.0
@@ -195,11 +226,23 @@ class EnvSettings:
     """The action's form (absolute, or a residual on a classical controller) and size
     (:mod:`suspension.controllers.residual`)."""
     max_steps: int = PAPER_STEPS
-    """Agent steps without crossing before the episode ends with -50."""
+    """Control periods of the agent without crossing before the episode ends (paper, shaped: -50; v1: failure)."""
+    action_repeat: int = 1
+    """v1 only: control periods each action is held for (the policy decides at 50 Hz / ``action_repeat``; the
+    SAC adapter holds it alike). Rewards of the periods are summed; every limit still counts periods."""
     shaped: ShapedWeights = field(default_factory=ShapedWeights)
     """Weights of the shaped reward."""
     stall_steps: int = 100
-    """Shaped reward only: end the episode (-50) after this many steps without progress (0: never)."""
+    """Shaped and v1 rewards: end the episode (shaped: -50, truncated; v1: a failure, terminated) after this
+    many steps without progress (0: never)."""
+    v1: V1Weights = field(default_factory=V1Weights)
+    """Weights of the v1 reward."""
+    curriculum: CurriculumSettings = field(default_factory=CurriculumSettings)
+    """Terrain curriculum (:mod:`suspension.task.curriculum`; ``levels: 0``, the default, is off): replaces
+    ``height_range`` and the drawn training seed by a world and its level."""
+    pool: int = 0
+    """Run-up pool capacity (0: off): the simulated run-up of a ``(world, height)`` is kept, and a later reset
+    of the same pair restores a copy of it instead of simulating it again (:mod:`suspension.envs.runups`)."""
     reuse_approach: bool = True
     """Record the first reset's hands-off run-up and restore it at later resets instead of simulating it
     again (same numbers bit for bit, as the step is not reached in it; only the IMU noise is replayed)."""
@@ -213,10 +256,26 @@ class EnvSettings:
         check_range("approach", self.approach, *APPROACH_RANGE, unit="m")
         check_range("speed", self.speed, *SPEED_RANGE, unit="m/s")
         check_range("max steps", self.max_steps, 1, 100_000)
+        check_range("action repeat", self.action_repeat, 1, 50)
+        if self.action_repeat > 1 and self.reward != "v1":
+            from suspension.settings import SettingsError
+
+            raise SettingsError(f"action_repeat={self.action_repeat} needs reward v1 (v0 acts every period)")
         check_range("stall steps", self.stall_steps, 0, 100_000)
         # The agent needs to start on flat ground, ahead of the face.
         check_range("act distance", self.act_distance, 0.8, 50.0, unit="m")
+        check_range("pool", self.pool, 0, 100_000)
         protocols.load(self.protocol)  # a bad name or file is refused here, naming it
+        if self.reward == "v1":
+            settle = round(rules.SETTLE_TIME * PhysicsSettings().control_hz)
+            margin = self.v1.margin(self.max_steps + settle)
+            if margin <= 0:
+                from suspension.settings import SettingsError
+
+                raise SettingsError(
+                    f"v1 weights {self.v1} let a failure return as much as a crossing (margin {margin:.2f}): "
+                    "raise success or failure, or lower peak, progress x progress_cap or effort"
+                )
         object.__setattr__(self, "height_range", (float(lo), float(hi)))
 
 
@@ -246,6 +305,10 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             overrides["shaped"] = ShapedWeights(**overrides["shaped"])
         if isinstance(overrides.get("action"), dict):
             overrides["action"] = ActionSettings(**overrides["action"])
+        if isinstance(overrides.get("v1"), dict):
+            overrides["v1"] = V1Weights(**overrides["v1"])
+        if isinstance(overrides.get("curriculum"), dict):
+            overrides["curriculum"] = CurriculumSettings(**overrides["curriculum"])
         if "height_range" in overrides:
             overrides["height_range"] = tuple(overrides["height_range"])
         self.settings = dataclasses.replace(base, **overrides) if overrides else base
@@ -271,6 +334,16 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._x = 0.0
         self._xs: list[float] = []
         self._peak_pitch = 0.0
+        self._v1 = V1State()
+        self._cross_step: int | None = None
+        self._settle_steps = 0
+        self.curriculum = Curriculum(self.settings.curriculum) if self.settings.curriculum.enabled else None
+        """The terrain curriculum's levels (None when off), moved at the end of each episode."""
+        self._curriculum_open = False
+        from suspension.envs.runups import RunUpPool
+
+        self.pool = RunUpPool(self.settings.pool)
+        """The pool of simulated run-ups (capacity 0: off)."""
 
     # ------------------------------------------------------------------ gym API
     def reset(
@@ -289,6 +362,12 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         super().reset(seed=seed)
         s = self.settings
         options = options or {}
+        level = -1
+        if self.curriculum is not None and not ({"height", "episode_seed"} & options.keys()):
+            self._close_curriculum(crossed=False)  # an episode abandoned by a reset is not a crossing
+            episode_seed, level, height = self.curriculum.draw(self.np_random)
+            self._curriculum_open = True
+            options = {"height": height, "episode_seed": episode_seed}
         if "height" in options:
             height = float(options["height"])
             check_range("height", height, STEP_HEIGHT_RANGE[0] + 0.01, STEP_HEIGHT_RANGE[1], unit="m")
@@ -300,12 +379,24 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             episode_seed = int(self.np_random.integers(splits.TRAIN.low, splits.TRAIN.high))
         self._close_render()  # a new model each episode: renderers are bound to the old one
+        info: dict[str, Any] = {"height": height, "episode_seed": episode_seed}
+        if level >= 0:
+            info["level"] = level
+        pooled = self.pool.take((episode_seed, height))
+        if pooled is not None:
+            # A copy of this world's run-up at this height, simulated by an earlier reset: the same state
+            # bit for bit (the loop, its estimator, perception and noise generators, and the action head).
+            self._loop, self.head, obs, self._face = pooled
+            self._height = height
+            self._start_episode()
+            info["pooled"] = True
+            return self._input(obs), info
         base = dataclasses.replace(self._scenario, step_height=height)
         world = self._protocol.world(base, episode_seed)
         self._loop = loop = build_loop(world, "servo", episode_seed)
-        # No policy observation reads the terrain preview yet: skip its scans (the rest is the same bit for bit),
-        # unless a residual's base controller reads it (the classical controllers' face gate does).
-        loop.perception.sense_preview = self.head.base is not None
+        # The scaled observation reads the terrain preview, as does a residual's base controller (the classical
+        # controllers' face gate); otherwise its scans are skipped (the rest is the same bit for bit).
+        loop.perception.sense_preview = self.head.base is not None or s.observation == "scaled"
         sim = loop.sim
         obs = loop.reset(seed=episode_seed, speed=world.speed)
         self.head.reset(seed=episode_seed)
@@ -322,16 +413,32 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             obs = self._drive_up(loop, obs, record=reusable)
         self.head.observe(obs)
+        if self.pool.capacity:
+            self.pool.put((episode_seed, height), (loop, self.head, obs, self._face))
+        self._start_episode()
+        return self._input(obs), info
+
+    def _start_episode(self) -> None:
+        """The agent's counters at its first step."""
+        assert self._loop is not None
         self._steps = 0
-        self._prev_action = np.zeros(s.action.size)
-        self._x = sim.chassis_x()
+        self._prev_action = np.zeros(self.settings.action.size)
+        self._x = self._loop.sim.chassis_x()
         self._xs = [self._x]
         self._peak_pitch = 0.0
-        return self._input(obs), {"height": height, "episode_seed": episode_seed}
+        self._v1 = V1State()
+        self._cross_step = None
+        self._settle_steps = round(rules.SETTLE_TIME / self._loop.control_dt)
+
+    def _close_curriculum(self, *, crossed: bool) -> None:
+        """Move the drawn world's level once per episode: up on a crossing, down on anything else."""
+        if self.curriculum is not None and self._curriculum_open:
+            self.curriculum.update(crossed)
+            self._curriculum_open = False
 
     def _input(self, obs: Observation) -> NDArray[np.float32]:
         """The policy's input: the observation vector, then the action head's features (the base command)."""
-        x = observation_vector(obs, self.settings.observation)
+        x = observation_vector(obs, self.settings.observation, self.head.last)
         f = self.head.features()
         return np.concatenate([x, f]) if f.size else x
 
@@ -366,6 +473,8 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         loop, sim = self._loop, self._loop.sim
         a = clip_in_place(np.array(action, dtype=np.float64).reshape(s.action.size), -1.0, 1.0)
         self._steps += 1
+        if s.reward == "v1":
+            return self._step_v1(a)
         try:
             obs = loop.step(self.head.targets(a))
         except SimulationError:
@@ -405,6 +514,78 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.render_mode == "human":
             self.render()
         return self._input(obs), float(reward), terminated, truncated, info
+
+    def _step_v1(self, a: NDArray[np.float64]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """``action_repeat`` periods under the v1 reward (:mod:`suspension.task.reward_v1`).
+
+        Every end but a crossing fails. The periods' terms are summed; the episode's counters and limits
+        count periods.
+        """
+        s = self.settings
+        assert self._loop is not None
+        loop, sim = self._loop, self._loop.sim
+        change = float(np.mean((a - self._prev_action) ** 2))
+        self._prev_action = a
+        targets = self.head.targets(a)
+        total = dict.fromkeys(V1_TERMS, 0.0)
+        obs, outcome = loop.observation(), ""
+        for k in range(s.action_repeat):
+            if k:
+                self._steps += 1  # step() counted the first period
+            try:
+                obs = loop.step(targets.copy())
+            except SimulationError:
+                outcome = "diverged"
+                break
+            self.head.observe(obs)
+            truth = loop.truth()
+            _, _, yaw = sim.chassis_pitch_roll_yaw()
+            x = sim.chassis_x()
+            dx, self._x = x - self._x, x
+            terms = reward_v1.step_terms(s.v1, self._v1, truth.pitch, dx, change if k == 0 else 0.0)
+            for name, value in terms.items():
+                total[name] += value
+            self._peak_pitch = self._v1.peak
+            self._xs.append(x)
+            if abs(math.degrees(truth.pitch)) > rules.PITCH_LIMIT_DEG:
+                outcome = "pitch"
+            elif abs(math.degrees(yaw)) > rules.YAW_LIMIT_DEG:
+                outcome = "yaw"
+            elif self._cross_step is None and rules.crossed(sim):
+                self._cross_step = self._steps
+            settled = self._cross_step is not None and self._steps - self._cross_step >= self._settle_steps
+            if not outcome and settled:
+                # Ended as the harness ends it: a settle second after the crossing catches the last rebound.
+                outcome = "crossed"
+            elif not outcome and self._cross_step is None:
+                window = s.stall_steps
+                if window and len(self._xs) > window and x - self._xs[-1 - window] < STALL_DISTANCE:
+                    outcome = "stalled"
+                elif self._steps >= s.max_steps:
+                    outcome = "timeout"
+            if outcome:
+                break
+        return self._end_v1(obs, outcome, total)
+
+    def _end_v1(
+        self, obs: Observation, outcome: str, terms: dict[str, float]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        terms.update(reward_v1.end_terms(self.settings.v1, outcome))
+        if outcome:
+            self._close_curriculum(crossed=outcome == "crossed")
+        info = {
+            **{f"reward_{k}": v for k, v in terms.items()},
+            "outcome": outcome,
+            "is_success": outcome == "crossed",
+            "height": self._height,
+            "steps": self._steps,
+            "peak_pitch_deg": self._peak_pitch,
+        }
+        if self.curriculum is not None:
+            info["curriculum_height"] = self.curriculum.mean_height()
+        if self.render_mode == "human":
+            self.render()
+        return self._input(obs), float(sum(terms.values())), bool(outcome), False, info
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> NDArray[np.uint8] | None:

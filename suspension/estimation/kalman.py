@@ -123,10 +123,12 @@ period's samples go through :meth:`AttitudeKalmanFilter.update_many`: one
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from filterpy.kalman import predict, update
@@ -214,6 +216,10 @@ def _wrap(angle: float) -> float:
     return angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi)) if abs(angle) > math.pi else angle
 
 
+_FLAT_VIEWS = {"_B_flat": "_B", "_F_flat": "_F", "_Q_flat": "_Q"}
+"""The filter's flat views and the matrices they view."""
+
+
 class AttitudeKalmanFilter:
     """Gyro-driven, accelerometer-corrected pitch/roll filter with gyro-bias states."""
 
@@ -274,6 +280,20 @@ class AttitudeKalmanFilter:
         self.gaps = 0
         """Gaps taken since reset (dropouts reported by :meth:`gap`, implausible gyro readings)."""
         self.reset()
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> AttitudeKalmanFilter:
+        """An independent filter in the same state, its flat views bound to its own matrices.
+
+        (A plain deep copy turns the views into free arrays: writes through them would miss the matrices.)
+        """
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        for k, v in self.__dict__.items():
+            if k not in _FLAT_VIEWS:
+                new.__dict__[k] = copy.deepcopy(v, memo)
+        for k, v in _FLAT_VIEWS.items():
+            new.__dict__[k] = new.__dict__[v].reshape(-1)
+        return new
 
     def reset(self, *, seed: int | None = None) -> None:
         """Back to the prior: level attitude, zero bias, covariance :attr:`p0`."""

@@ -41,9 +41,11 @@ measures the sim against raw ``mj_step``).
 
 from __future__ import annotations
 
+import copy
 import math
 import operator
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -163,18 +165,7 @@ class RoverSim:
             servo_gain_scale=servo_gain_scale,
         )
         self.data = mujoco.MjData(self.model)
-        # A view into MjData's warning counters (the data object lives as long as the sim), read every step.
-        self._warning_number = self.data.warning.number
-        # Views of the arrays read every control step: each attribute access on MjData builds a new numpy
-        # view (about 0.3 us, more with cold caches after the physics), and the buffers never move.
-        self._sensordata = self.data.sensordata
-        self._qpos = self.data.qpos
-        self._qvel = self.data.qvel
-        self._xpos = self.data.xpos
-        self._site_xpos = self.data.site_xpos
-        self._xmat = self.data.xmat
-        self._qfrc_spring = self.data.qfrc_spring
-        self._qfrc_damper = self.data.qfrc_damper
+        self._bind_views()
         m = self.model
         self._key = m.key("home").id
         self._chassis = m.body("chassis").id
@@ -271,6 +262,41 @@ class RoverSim:
         self._warnings = self._warning_count()
         self._closure = None
         self._euler = None
+
+    def _bind_views(self) -> None:
+        # A view into MjData's warning counters (the data object lives as long as the sim), read every step.
+        self._warning_number = self.data.warning.number
+        # Views of the arrays read every control step: each attribute access on MjData builds a new numpy
+        # view (about 0.3 us, more with cold caches after the physics), and the buffers never move.
+        self._sensordata = self.data.sensordata
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._xpos = self.data.xpos
+        self._site_xpos = self.data.site_xpos
+        self._xmat = self.data.xmat
+        self._qfrc_spring = self.data.qfrc_spring
+        self._qfrc_damper = self.data.qfrc_damper
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> RoverSim:
+        """An independent sim in the same state: model and data copied whole, the views bound to the new data.
+
+        (A plain deep copy would leave the views as free arrays, read by the copy but no longer written by
+        its physics.)
+        """
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        model = copy.deepcopy(self.model, memo)
+        data = mujoco.MjData(model)
+        mujoco.mj_copyData(data, model, self.data)
+        memo[id(self.data)] = data
+        views = {"_warning_number", "_sensordata", "_qpos", "_qvel", "_xpos", "_site_xpos", "_xmat"}
+        views |= {"_qfrc_spring", "_qfrc_damper"}
+        for k, v in self.__dict__.items():
+            if k not in views:
+                new.__dict__[k] = copy.deepcopy(v, memo)
+        new.model, new.data = model, data
+        new._bind_views()
+        return new
 
     def snapshot(self) -> SimSnapshot:
         """A copy of the whole simulation state (MjData and the servo integrators), for :meth:`restore`."""

@@ -11,7 +11,8 @@ controllers the control period in every observation (``Observation.dt``).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import copy
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -82,6 +83,16 @@ class ClosedLoop:
         self.faults = tuple(faults)
         self.schedule = FaultSchedule(self.faults, sim) if self.faults else None
         self.imu_age = 0.0
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> ClosedLoop:
+        """An independent loop in the same state (the run-up pool's copy): the chassis view bound to the copy's sim."""
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        for k, v in self.__dict__.items():
+            if k != "_xpos":
+                new.__dict__[k] = copy.deepcopy(v, memo)
+        new._xpos = new.sim.data.xpos
+        return new
 
     def reset(self, *, seed: int | None = None, speed: float = 0.7) -> Observation:
         """Reset the sim, the noise realisation and the estimator."""

@@ -11,6 +11,19 @@ The paper's observation is ``[pitch deg, roll deg, distance m, height cm]``,
 each clipped to +/-50; ``full`` appends the four link angles (deg) and rates
 (rad/s), clipped alike. Actions are four values in [-1, 1] times the 37 deg link
 range, in the paper's order ``[rear_left, rear_right, front_left, front_right]``.
+
+``scaled`` (the v1 env's) puts every value on a scale of about one, so that no
+input dominates the network's first layer by its unit:
+
+    [pitch, roll] / 10 deg, [pitch rate, roll rate] / 1 rad/s,
+    clip(distance, -1, 3) / 1 m, height / 0.3 m,
+    link angles / 37 deg, link rates / 2 rad/s, speed / 0.7 m/s,
+    previous link targets / 37 deg,
+    (preview + 0.425 m) / 0.3 m   (2 x 28 cells; unseen cells 0, the flat ground at rest)
+
+each clipped to +/-5 (:data:`SCALED_BOUND`): 75 values. The distance's "no face
+ahead" sentinel (50 m) reads as 3, just beyond the preview's 2 m; the preview is
+relative to the chassis centre, so a level chassis on flat ground reads zeros.
 """
 
 from __future__ import annotations
@@ -31,9 +44,15 @@ OBS_BOUND = 50.0
 """The paper's bound on each observation value."""
 NO_OBSTACLE_DISTANCE = 50.0
 """Distance reported when no face lies ahead, m (the paper's bound)."""
-OBSERVATIONS = ("paper", "full")
-"""Policy observation modes: the paper's four values, or those plus link angles and rates."""
-_SIZES = {"paper": 4, "full": 12}
+OBSERVATIONS = ("paper", "full", "scaled")
+"""Policy observation modes: the paper's four values, those plus link angles and rates, or everything scaled."""
+_SIZES = {"paper": 4, "full": 12, "scaled": 75}
+SCALED_BOUND = 5.0
+"""Bound on each value of the ``scaled`` observation."""
+REST_PREVIEW = -0.425
+"""The preview's reading of flat ground under a level chassis at rest, m."""
+_ANGLE = math.radians(10.0)
+_LINK = float(LINK_LIMIT)
 
 
 @dataclass(frozen=True)
@@ -121,13 +140,45 @@ def observation_mode(size: int) -> str | None:
     return next((m for m, n in _SIZES.items() if n == size), None)
 
 
-def observation_vector(obs: Observation, mode: str = "paper") -> NDArray[np.float32]:
-    """The policy's input for one :class:`Observation` (shared by the env and the SAC adapter)."""
+def observation_vector(obs: Observation, mode: str = "paper", previous: Array | None = None) -> NDArray[np.float32]:
+    """The policy's input for one :class:`Observation` (shared by the env and the SAC adapter).
+
+    Args:
+        obs: The observation.
+        mode: ``paper``, ``full`` or ``scaled`` (module docstring).
+        previous: ``scaled`` only: the link targets sent in the previous period, rad (default: the rest pose).
+    """
+    if mode == "scaled":
+        return _scaled(obs, previous)
     paper = obs.paper_vector()
     if mode == "paper":
         return paper
     extra = np.concatenate([np.degrees(obs.link_angles), obs.link_rates]).astype(np.float32)
     return np.concatenate([paper, np.clip(extra, -OBS_BOUND, OBS_BOUND)]).astype(np.float32)
+
+
+def _scaled(obs: Observation, previous: Array | None) -> NDArray[np.float32]:
+    prev = np.zeros(4) if previous is None else np.asarray(previous, dtype=float)
+    preview = (np.nan_to_num(obs.preview, nan=REST_PREVIEW).ravel() - REST_PREVIEW) / 0.3
+    head = [
+        obs.pitch / _ANGLE,
+        obs.roll / _ANGLE,
+        obs.pitch_rate,
+        obs.roll_rate,
+        min(max(obs.distance, -1.0), 3.0),
+        obs.obstacle_height / 0.3,
+    ]
+    v = np.concatenate(
+        [
+            head,
+            np.asarray(obs.link_angles) / _LINK,
+            np.asarray(obs.link_rates) / 2.0,
+            [obs.speed / 0.7],
+            prev / _LINK,
+            preview,
+        ]
+    ).astype(np.float32)
+    return clip_in_place(v, -SCALED_BOUND, SCALED_BOUND)
 
 
 def action_to_targets(action: NDArray[Any]) -> Array:

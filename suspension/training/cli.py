@@ -4,6 +4,7 @@ Examples::
 
     suspension-train --algo sac --seeds 0-4 --jobs 2 --ship   # 5 seeds tested; seed 0 shipped
     suspension-train --algo td3 --seeds 0-2 --jobs 2 --out runs/td3
+    suspension-train --algo crossq --seeds 0-4 --backend ray --ray-address 10.0.0.5:6379 --out /shared/crossq
     suspension-train --algo sac --out runs/sac_single     # one run, no test
     suspension-train --algo ppo --timesteps 300000 --n-envs 2 --out runs/ppo
     suspension-train --compare runs/sac runs/td3 runs/ddpg runs/ppo --out runs/figures
@@ -67,6 +68,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--test-episodes", type=int, default=20, help="with --seeds: test worlds, episode seeds 0..N-1 (default 20)"
     )
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="with --seeds: a local process pool, or each seed and reference as a Ray task (default local)",
+    )
+    p.add_argument(
+        "--ray-address",
+        help="with --backend ray: an existing cluster, HOST:PORT (default: start a local instance of --jobs CPUs)",
+    )
     p.add_argument("--test-height", type=float, default=0.32, help="with --seeds: test step height, m (default 0.32)")
     p.add_argument(
         "--ship",
@@ -75,7 +86,7 @@ def _parser() -> argparse.ArgumentParser:
         "shipped sac policy (the first seed, fixed before any result: never the best-testing one)",
     )
     p.add_argument("--n-envs", type=int, help="vectorised environments (default: from the config)")
-    p.add_argument("--reward", choices=("paper", "shaped"), help="reward (default: from the config)")
+    p.add_argument("--reward", choices=("paper", "shaped", "v1"), help="reward (default: from the config)")
     p.add_argument("--eval-freq", type=int, help="environment steps between evaluations (default: from the config)")
     p.add_argument(
         "--no-demos", action="store_true", help="train from scratch: no demonstrations, no behaviour cloning"
@@ -202,6 +213,15 @@ def _seeds_plan(args: argparse.Namespace, cfg: Any) -> tuple[list[int], Any]:
         raise UsageError(f"--jobs {args.jobs} is out of range: 1 to 64")
     if args.jobs > 1 and cfg.train.n_envs > 1:
         raise UsageError(f"--jobs {args.jobs} with n_envs {cfg.train.n_envs}: one process per seed needs n_envs 1")
+    if args.backend == "local" and args.ray_address is not None:
+        raise UsageError("--ray-address needs --backend ray")
+    if args.ray_address is not None:
+        from suspension.evaluation.parallel import check_ray_address
+
+        try:
+            check_ray_address(args.ray_address)
+        except SettingsError as exc:
+            raise UsageError(str(exc)) from None
     if args.ship and args.algo != "sac":
         raise UsageError(f"--ship ships the SAC policy: --algo {args.algo} cannot be shipped")
     return seeds, worlds
@@ -243,8 +263,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.compare:
             return _compare(args)
         cfg = _load(args)
-        if args.seeds is None and (args.ship or args.jobs != 1):
-            raise UsageError("--ship and --jobs need --seeds")
+        if args.seeds is None and (args.ship or args.jobs != 1 or args.backend != "local"):
+            raise UsageError("--ship, --jobs and --backend need --seeds")
         out = check_writable_dir(args.out if args.out is not None else str(Path("runs") / args.algo))
         plan = _seeds_plan(args, cfg) if args.seeds is not None else None
     except UsageError as exc:
@@ -274,7 +294,17 @@ def _run_seeds(args: argparse.Namespace, cfg: Any, out: Path, plan: tuple[list[i
 
     seeds, worlds = plan
     try:
-        summary = run_seeds(args.algo, cfg, out, seeds, jobs=args.jobs, worlds=worlds, argv=argv)
+        summary = run_seeds(
+            args.algo,
+            cfg,
+            out,
+            seeds,
+            jobs=args.jobs,
+            worlds=worlds,
+            argv=argv,
+            backend=args.backend,
+            ray_address=args.ray_address,
+        )
     except KeyboardInterrupt as exc:
         signum = getattr(exc, "signum", signal.SIGINT)
         print(

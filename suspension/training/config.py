@@ -3,8 +3,8 @@
 Each ``configs/<algo>.yaml`` has three sections, loaded into frozen dataclasses
 with :func:`suspension.settings.load_yaml` (an unknown key is an error):
 
-* ``algo``: the stable-baselines3 hyperparameters (:class:`SacHyper`,
-  :class:`Td3Hyper`, :class:`DdpgHyper`, :class:`PpoHyper`);
+* ``algo``: the stable-baselines3 (and sb3-contrib) hyperparameters (:class:`SacHyper`,
+  :class:`TqcHyper`, :class:`CrossqHyper`, :class:`Td3Hyper`, :class:`DdpgHyper`, :class:`PpoHyper`);
 * ``env``: the task (:class:`~suspension.envs.step_traversal.EnvSettings`);
 * ``train``: timesteps, vectorisation and evaluation (:class:`TrainSettings`).
 
@@ -24,7 +24,7 @@ from typing import Any
 from suspension.envs.step_traversal import EnvSettings
 from suspension.settings import SettingsError, check_choice, check_range, load_yaml, to_dict
 
-ALGOS = ("sac", "td3", "ddpg", "ppo")
+ALGOS = ("sac", "tqc", "crossq", "td3", "ddpg", "ppo")
 
 
 _KINDS: dict[Any, tuple[tuple[type, ...], str]] = {
@@ -57,6 +57,19 @@ def _check_common(h: Any) -> None:
     check_range("batch size", h.batch_size, 1, 1_000_000)
     if not h.net_arch or any(not isinstance(n, int) or n < 1 for n in h.net_arch):
         raise SettingsError(f"net_arch={h.net_arch!r} is not valid: a list of positive layer widths")
+
+
+def _ent_coef_text(value: Any) -> Any:
+    """A bare number (``ent_coef: 0.1``) as its text; anything else as it is (checked by the types)."""
+    return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+
+
+def _check_ent_coef(value: str) -> None:
+    if not value.startswith("auto"):
+        try:
+            check_range("ent_coef", float(value), 0.0, 100.0)
+        except ValueError:
+            raise SettingsError(f"ent_coef={value!r} is not valid: 'auto', 'auto_<x>' or a number") from None
 
 
 @dataclass(frozen=True)
@@ -95,9 +108,8 @@ class SacHyper:
     """Explore with gSDE instead of uniform random actions before ``learning_starts``."""
 
     def __post_init__(self) -> None:
-        if isinstance(self.ent_coef, (int, float)) and not isinstance(self.ent_coef, bool):
-            # A bare number in the YAML (ent_coef: 0.1) means that fixed coefficient.
-            object.__setattr__(self, "ent_coef", str(self.ent_coef))
+        # A bare number in the YAML (ent_coef: 0.1) means that fixed coefficient.
+        object.__setattr__(self, "ent_coef", _ent_coef_text(self.ent_coef))
         _check_common(self)
         if self.actor_learning_rate:
             check_range("actor learning rate", self.actor_learning_rate, 1e-7, 1.0)
@@ -107,13 +119,72 @@ class SacHyper:
         check_range("buffer size", self.buffer_size, 1, 100_000_000)
         check_range("train freq", self.train_freq, 1, 100_000)
         check_range("gradient steps", self.gradient_steps, 1, 100_000)
-        if not self.ent_coef.startswith("auto"):
-            try:
-                check_range("ent_coef", float(self.ent_coef), 0.0, 100.0)
-            except ValueError:
-                raise SettingsError(
-                    f"ent_coef={self.ent_coef!r} is not valid: 'auto', 'auto_<x>' or a number"
-                ) from None
+        _check_ent_coef(self.ent_coef)
+
+
+@dataclass(frozen=True)
+class TqcHyper(SacHyper):
+    """Truncated Quantile Critics (sb3-contrib's ``TQC``): SAC's settings plus its distributional critics."""
+
+    n_quantiles: int = 25
+    """Quantiles per critic."""
+    n_critics: int = 2
+    """Critic networks."""
+    top_quantiles_to_drop_per_net: int = 2
+    """Highest quantiles of each critic dropped from the target (the overestimation control)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_range("n_quantiles", self.n_quantiles, 1, 1000)
+        check_range("n_critics", self.n_critics, 1, 20)
+        check_range("top quantiles to drop per net", self.top_quantiles_to_drop_per_net, 0, self.n_quantiles - 1)
+
+
+@dataclass(frozen=True)
+class CrossqHyper:
+    """CrossQ (sb3-contrib's ``CrossQ``): SAC without target networks, batch-normalised critics."""
+
+    learning_rate: float = 1e-3
+    """Adam learning rate of actor, critics and temperature."""
+    buffer_size: int = 300_000
+    """Replay buffer capacity, transitions."""
+    learning_starts: int = 2_000
+    """Transitions of uniform random actions before learning."""
+    batch_size: int = 256
+    """Minibatch size."""
+    gamma: float = 0.99
+    """Discount factor."""
+    train_freq: int = 1
+    """Vectorised env steps between updates."""
+    gradient_steps: int = 1
+    """Gradient steps per update."""
+    ent_coef: str = "auto"
+    """Entropy coefficient: ``auto`` (learned), ``auto_<init>`` or a number."""
+    net_arch: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the actor."""
+    critic_arch: tuple[int, ...] = (512, 512)
+    """Hidden layer widths of the critics (CrossQ's critics are wider than the actor)."""
+    policy_delay: int = 3
+    """Critic updates per actor update."""
+    renorm_warmup_steps: int = 5_000
+    """Gradient steps before the batch renormalisation uses its running statistics (sb3-contrib's 100k is
+    set for a million-step budget)."""
+    batch_norm_momentum: float = 0.01
+    """Momentum of the batch renormalisation's running statistics."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ent_coef", _ent_coef_text(self.ent_coef))
+        _check_common(self)
+        if not self.critic_arch or any(not isinstance(n, int) or n < 1 for n in self.critic_arch):
+            raise SettingsError(f"critic_arch={self.critic_arch!r} is not valid: a list of positive layer widths")
+        check_range("learning starts", self.learning_starts, 0, 10_000_000)
+        check_range("buffer size", self.buffer_size, 1, 100_000_000)
+        check_range("train freq", self.train_freq, 1, 100_000)
+        check_range("gradient steps", self.gradient_steps, 1, 100_000)
+        check_range("policy delay", self.policy_delay, 1, 100)
+        check_range("renorm warmup steps", self.renorm_warmup_steps, 0, 100_000_000)
+        check_range("batch norm momentum", self.batch_norm_momentum, 0.0, 1.0)
+        _check_ent_coef(self.ent_coef)
 
 
 @dataclass(frozen=True)
@@ -316,6 +387,36 @@ class SacRun:
 
 
 @dataclass(frozen=True)
+class TqcRun:
+    """A TQC run."""
+
+    algo: TqcHyper = field(default_factory=TqcHyper)
+    """Hyperparameters."""
+    env: EnvSettings = field(default_factory=EnvSettings)
+    """The task."""
+    train: TrainSettings = field(default_factory=TrainSettings)
+    """Run length, vectorisation, evaluation."""
+
+    def __post_init__(self) -> None:
+        _check_sections(self, TqcHyper)
+
+
+@dataclass(frozen=True)
+class CrossqRun:
+    """A CrossQ run."""
+
+    algo: CrossqHyper = field(default_factory=CrossqHyper)
+    """Hyperparameters."""
+    env: EnvSettings = field(default_factory=EnvSettings)
+    """The task."""
+    train: TrainSettings = field(default_factory=TrainSettings)
+    """Run length, vectorisation, evaluation."""
+
+    def __post_init__(self) -> None:
+        _check_sections(self, CrossqHyper)
+
+
+@dataclass(frozen=True)
 class Td3Run:
     """A TD3 run."""
 
@@ -360,8 +461,15 @@ class PpoRun:
         _check_sections(self, PpoHyper)
 
 
-RunConfig = SacRun | Td3Run | DdpgRun | PpoRun
-RUN_TYPES: dict[str, type[Any]] = {"sac": SacRun, "td3": Td3Run, "ddpg": DdpgRun, "ppo": PpoRun}
+RunConfig = SacRun | TqcRun | CrossqRun | Td3Run | DdpgRun | PpoRun
+RUN_TYPES: dict[str, type[Any]] = {
+    "sac": SacRun,
+    "tqc": TqcRun,
+    "crossq": CrossqRun,
+    "td3": Td3Run,
+    "ddpg": DdpgRun,
+    "ppo": PpoRun,
+}
 
 
 def default_config_path(algo: str) -> Path:

@@ -55,8 +55,9 @@ from suspension.task import splits
 
 SUCCESS_TARGET = 0.95
 """Each seed's success on the test worlds."""
-MARGIN_TARGET = 2.0
-"""Each seed's mean peak pitch at least this far below passive's on the same worlds, deg."""
+FLOOR_FACTOR = 1.05
+"""Each seed's mean peak pitch over its crossings at most this many times its worlds' floor (the mechanism's
+least peak pitch over the step, :mod:`suspension.analysis.floor`)."""
 REFERENCES = ("passive", "pid")
 """Classical controllers scored on the same test worlds."""
 BOOTSTRAP_REPS = 2000
@@ -124,6 +125,7 @@ def score_controller(ctrl: Any, worlds: TestWorlds) -> list[dict[str, Any]]:
                 "crossed": bool(m["crossed"]),
                 "peak_pitch_deg": float(m["peak_pitch_deg"]),
                 "peak_roll_deg": float(m.get("peak_roll_deg", math.nan)),
+                "floor_deg": float(m.get("floor_deg", math.nan)),
             }
         )
     return rows
@@ -220,8 +222,23 @@ def run_seeds(
     jobs: int = 1,
     worlds: TestWorlds | None = None,
     argv: list[str] | None = None,
+    backend: str = "local",
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Train and test every seed (``jobs`` at a time, one process each), score the references, aggregate.
+
+    Args:
+        algo: The algorithm.
+        cfg: The run configuration (its seed replaced by each of ``seeds``).
+        out: The several-seed run's directory (``seed_<k>/`` per seed).
+        seeds: The seeds.
+        jobs: Seeds trained at once (local backend; Ray schedules by its cluster's CPUs, one per seed).
+        worlds: The test worlds (default: the protocol's first 20).
+        argv: The command line, recorded in each run.
+        backend: ``local`` (a process pool) or ``ray`` (each seed and each reference a Ray task, one CPU
+            each; the same results as the local pool, as every task is seeded and independent). On a
+            cluster of several machines ``out`` must be a path every node shares.
+        ray_address: An existing Ray cluster (``HOST:PORT``); None starts a local instance.
 
     Returns:
         The summary written to ``summary.json`` (:func:`aggregate`).
@@ -233,7 +250,11 @@ def run_seeds(
     train_jobs = [(algo, cfg, out / f"seed_{s}", s, worlds, argv or []) for s in seeds]
     refs: dict[str, list[dict[str, Any]]] = {}
     runs: list[dict[str, Any]] = []
-    _say(f"{len(seeds)} seed(s) of {algo}, {jobs} at a time; then each kept policy on the {worlds.text()}")
+    where = "as Ray tasks" if backend == "ray" else f"{jobs} at a time"
+    _say(f"{len(seeds)} seed(s) of {algo}, {where}; then each kept policy on the {worlds.text()}")
+    if backend == "ray":
+        runs, refs = _run_ray(train_jobs, worlds, jobs, ray_address)
+        return _finish(algo, runs, refs, worlds, out, seeds)
     ctx = mp.get_context("forkserver")
     # SIGTERM unwinds like Ctrl-C, so leaving the pool's block terminates (and joins) every worker.
     main = threading.current_thread() is threading.main_thread()
@@ -251,6 +272,50 @@ def run_seeds(
     finally:
         if main:
             signal.signal(signal.SIGTERM, previous)
+    return _finish(algo, runs, refs, worlds, out, seeds)
+
+
+def _run_ray(
+    train_jobs: list[Any], worlds: TestWorlds, jobs: int, address: str | None
+) -> tuple[list[dict[str, Any]], dict[str, list[dict[str, Any]]]]:
+    """The seeds and the references as Ray tasks, one CPU each (without ``address``: a local instance)."""
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("--backend ray needs Ray: pip install 'suspension[ray]'") from None
+    from suspension.evaluation.parallel import check_ray_address
+
+    if address:
+        check_ray_address(address)
+        ray.init(address=address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=max(1, jobs), include_dashboard=False, log_to_driver=False)
+    try:
+        train_task = ray.remote(num_cpus=1)(_train_and_test)
+        ref_task = ray.remote(num_cpus=1)(_score_reference)
+        ref_refs = [ref_task.remote((name, worlds)) for name in REFERENCES]
+        pending = [train_task.remote(job) for job in train_jobs]
+        runs = []
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            res = ray.get(ready[0])
+            runs.append(res)
+            k = sum(r["crossed"] for r in res["rows"])
+            _say(f"seed {res['seed']}: trained and tested in {res['wall_s']:.0f} s, {k}/{len(res['rows'])} crossed")
+        refs = dict(ray.get(ref_refs))
+    finally:
+        ray.shutdown()
+    return runs, refs
+
+
+def _finish(
+    algo: str,
+    runs: list[dict[str, Any]],
+    refs: dict[str, list[dict[str, Any]]],
+    worlds: TestWorlds,
+    out: Path,
+    seeds: Sequence[int],
+) -> dict[str, Any]:
     runs.sort(key=lambda r: r["seed"])
     summary = aggregate(algo, runs, refs, worlds)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -295,9 +360,14 @@ def seed_record(rows: list[dict[str, Any]], refs: dict[str, list[dict[str, Any]]
             "shared": d.difference.n,
             "excluded": d.excluded,
         }
-    margin = rec.get("minus_passive", {}).get("mean", math.nan)
+    floors = [r.get("floor_deg", math.nan) for r in rows]
+    rec["floor_deg"] = float(np.mean(floors)) if floors else math.nan
+    rec["peak_target_deg"] = FLOOR_FACTOR * rec["floor_deg"]
     rec["meets_success"] = rec["success"] >= SUCCESS_TARGET
-    rec["meets_margin"] = bool(math.isfinite(margin) and margin <= -MARGIN_TARGET)
+    mean = rec["mean_peak_pitch_deg"]
+    rec["meets_peak"] = bool(math.isfinite(mean) and mean <= rec["peak_target_deg"])
+    pid = rec.get("minus_pid", {}).get("mean", math.nan)
+    rec["at_or_below_pid"] = bool(math.isfinite(pid) and pid <= 0.0)
     return rec
 
 
@@ -359,7 +429,7 @@ def aggregate(
 
             # The references' interquartile mean over their crossings, for the IQM column beside them.
             references[name]["iqm_text"] = f"{float(trim_mean(crossed, 0.25)):.2f}"
-    met = [s for s, rec in per_seed.items() if rec["meets_success"] and rec["meets_margin"]]
+    met = [s for s, rec in per_seed.items() if rec["meets_success"] and rec["meets_peak"]]
     return {
         "algo": algo,
         "worlds": worlds.text(),
@@ -369,7 +439,7 @@ def aggregate(
         "aggregate": rliable_aggregate(matrix) if len(runs) else {},
         "targets": {
             "success": SUCCESS_TARGET,
-            "margin_below_passive_deg": MARGIN_TARGET,
+            "floor_factor": FLOOR_FACTOR,
             "seeds_meeting": len(met),
             "seeds": len(per_seed),
         },
@@ -387,7 +457,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     ]
     for seed, r in summary["seeds"].items():
         fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items()) or "-"
-        ok = "met" if r["meets_success"] and r["meets_margin"] else "MISSED"
+        ok = "met" if r["meets_success"] and r["meets_peak"] else "MISSED"
         lines.append(
             f"| {seed} | {_kept_text(r['policy'])} | {r['crossed']}/{r['worlds']} | {fails} "
             f"| {_fmt(r['mean_peak_pitch_deg'], r['peak_pitch_interval'])} "
@@ -408,9 +478,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         ]
     t = summary["targets"]
     lines.append(
-        f"targets per seed: success >= {t['success']:.0%} and mean peak pitch <= passive's "
-        f"- {t['margin_below_passive_deg']:g} deg "
-        f"on the same worlds: {t['seeds_meeting']}/{t['seeds']} seeds"
+        f"targets per seed: success >= {t['success']:.0%} and mean peak pitch <= {t['floor_factor']:g} x the "
+        f"worlds' floor: {t['seeds_meeting']}/{t['seeds']} seeds"
     )
     return "\n".join(lines)
 

@@ -1,4 +1,4 @@
-"""Train SAC, TD3, DDPG or PPO on :data:`~suspension.envs.step_traversal.ENV_ID`.
+"""Train SAC, TQC, CrossQ, TD3, DDPG or PPO on the step-traversal env (v0, or v1 for the ``v1`` reward).
 
 A run writes into its output directory:
 
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from suspension.envs.step_traversal import ENV_ID
+from suspension.envs.step_traversal import ENV_ID, ENV_ID_V1
 from suspension.settings import to_dict
 from suspension.training.config import config_dict
 
@@ -55,7 +55,7 @@ def _make_env(env_kwargs: dict[str, Any]) -> Callable[[], Any]:
 
         import suspension.envs  # noqa: F401 - registers the env in subprocesses
 
-        return gym.make(ENV_ID, **env_kwargs)
+        return gym.make(ENV_ID_V1 if env_kwargs.get("reward") == "v1" else ENV_ID, **env_kwargs)
 
     return thunk
 
@@ -109,12 +109,50 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
     off: dict[str, Any] = {
         "buffer_size": h.buffer_size,
         "learning_starts": h.learning_starts,
-        "tau": h.tau,
         "train_freq": h.train_freq,
         "gradient_steps": h.gradient_steps,
     }
+    if algo != "crossq":  # CrossQ has no target networks
+        off["tau"] = h.tau
+    ent: float | str = ""
+    if algo in ("sac", "tqc", "crossq"):
+        ent = h.ent_coef if h.ent_coef.startswith("auto") else float(h.ent_coef)
+    if algo == "crossq":
+        from sb3_contrib import CrossQ  # sb3-contrib: only when asked for
+
+        crossq_kwargs = {
+            **common,
+            "policy_kwargs": {
+                "net_arch": {"pi": list(h.net_arch), "qf": list(h.critic_arch)},
+                "renorm_warmup_steps": h.renorm_warmup_steps,
+                "batch_norm_momentum": h.batch_norm_momentum,
+            },
+        }
+        return CrossQ(
+            "MlpPolicy",
+            ent_coef=ent,
+            policy_delay=h.policy_delay,
+            **off,
+            **crossq_kwargs,
+        )
+    if algo == "tqc":
+        from sb3_contrib import TQC
+
+        tqc_kwargs = {
+            **common,
+            "policy_kwargs": {"net_arch": list(h.net_arch), "n_quantiles": h.n_quantiles, "n_critics": h.n_critics},
+        }
+        return TQC(
+            "MlpPolicy",
+            ent_coef=ent,
+            top_quantiles_to_drop_per_net=h.top_quantiles_to_drop_per_net,
+            use_sde=h.use_sde,
+            sde_sample_freq=h.sde_sample_freq,
+            use_sde_at_warmup=h.use_sde_at_warmup,
+            **off,
+            **tqc_kwargs,
+        )
     if algo == "sac":
-        ent: float | str = h.ent_coef if h.ent_coef.startswith("auto") else float(h.ent_coef)
         sac_cls = _sac_with_actor_rate(h.actor_learning_rate) if h.actor_learning_rate else sb3.SAC
         return sac_cls(
             "MlpPolicy",
@@ -172,7 +210,11 @@ def policy_controller(model: Any, cfg: Any) -> Any:
     from suspension.controllers.sac import SacController
 
     return SacController(
-        model=model, observation=cfg.env.observation, act_distance=cfg.env.act_distance, action=cfg.env.action
+        model=model,
+        observation=cfg.env.observation,
+        act_distance=cfg.env.act_distance,
+        action=cfg.env.action,
+        action_repeat=cfg.env.action_repeat,
     )
 
 

@@ -1,41 +1,39 @@
-# DDPG on suspension/StepTraversal-v0, for comparison with SAC: the same task (the field protocol's
-# training worlds, the symmetric residual on the PID), the same budget and update rate.
+# DDPG from scratch on suspension/StepTraversal-v1, for comparison with SAC: the shipped SAC's task and
+# budget, one gradient step per decision (docs/training.md).
 algo:
   learning_rate: 0.001
-  buffer_size: 200000
-  learning_starts: 2000
+  buffer_size: 300000
+  learning_starts: 5000
   batch_size: 256
   tau: 0.005
-  gamma: 0.995
-  train_freq: 64
-  gradient_steps: 16
-  action_noise: 0.3
-  net_arch: [128, 128]
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  action_noise: 0.2
+  net_arch: [256, 256]
 env:
   protocol: field
-  reward: shaped
-  # The paper's four values plus link angles and rates; the residual adds the PID's command.
-  observation: full
-  height_range: [0.25, 0.32]
+  reward: v1
+  observation: scaled
   act_distance: 1.2
-  # The peak-pitch term (the harness's metric) outweighs the progress term: a faster climb earns
-  # little over a level one.
-  shaped:
-    peak: 20.0
-    progress: 10.0
+  # A decision every second 50 Hz period: twice the simulated time per gradient step, half the horizon.
+  action_repeat: 2
+  pool: 512
+  v1:
+    peak: 0.4
+  curriculum:
+    levels: 6
+    low: 0.12
+    high: 0.32
+    worlds: 16
   action:
-    form: residual
-    base: pid
-    scale_deg: 1.5
+    form: absolute
     symmetric: true
 train:
-  timesteps: 30000
+  timesteps: 80000
   seed: 0
   n_envs: 1
-  eval_freq: 5000
+  eval_freq: 10000
   eval_heights: [0.29, 0.32]
   eval_seed: 10000
   eval_episodes: 10
-  # The untrained policy is a candidate too (with zero_init_actor and the residual: the PID itself).
-  eval_at_start: true
-  zero_init_actor: true

@@ -1,53 +1,49 @@
-# Soft Actor-Critic on suspension/StepTraversal-v0, the field protocol: the shipped policy's configuration.
-# Each reset draws a training world (episode seeds 1000-9999, suspension/task/splits.py) and a step
-# height; the periodic evaluation that keeps the best model runs on validation worlds (10000 up);
-# reported numbers use the test worlds (0-999). The policy is a bounded, left/right-symmetric
-# residual on the tuned PID: its zero action is the PID, bit for bit (tests/test_residual.py).
+# Soft Actor-Critic from scratch on suspension/StepTraversal-v1, the field protocol: the shipped policy's
+# configuration. Absolute link targets (the paper's action, rear and front alike on both sides), no classical
+# controller anywhere in the policy, a random initial actor. The v1 reward ranks any crossing above any
+# failure (a stall is a terminal failure), the observation is scaled to about one and carries the terrain
+# preview, each reset restores its run-up from the pool, and a curriculum raises each training world's step
+# from 12 to 32 cm as it is crossed (docs/training.md). Chosen on validation worlds 10000-10009 only: against
+# the same configuration deciding every period with a peak weight of 0.25, this one (every second period,
+# 0.4 per degree) scored better at equal wall time (about 20 min: 20/20 at 15.33 deg mean
+# against 18/20 at 17.0 deg) and at every evaluation from 20k decisions on.
 algo:
   learning_rate: 0.0003
-  # The actor moves by smaller steps than the critics: the residual starts as the PID and should stay near it
-  # while the critics are still wrong.
-  actor_learning_rate: 0.0001
-  buffer_size: 200000
-  learning_starts: 2000
+  buffer_size: 300000
+  learning_starts: 5000
   batch_size: 256
-  tau: 0.01
-  gamma: 0.995
-  # 64 steps per env per rollout with one gSDE noise draw: exploration holds a correction for 1.3 s
-  # instead of averaging 50 Hz noise away; 16 gradient steps per rollout.
-  train_freq: 64
-  gradient_steps: 16
-  # A small initial entropy coefficient: the residual's zero action is already a good policy.
-  ent_coef: auto_0.02
-  net_arch: [128, 128]
-  use_sde: true
-  sde_sample_freq: -1
-  use_sde_at_warmup: true
+  tau: 0.005
+  gamma: 0.99
+  # One gradient step per decision (SB3's default, the paper's).
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+  net_arch: [256, 256]
+  use_sde: false
+  use_sde_at_warmup: false
 env:
   protocol: field
-  reward: shaped
-  # The paper's four values plus link angles and rates; the residual adds the PID's command.
-  observation: full
-  height_range: [0.25, 0.32]
+  reward: v1
+  observation: scaled
   act_distance: 1.2
-  # The peak-pitch term (the harness's metric) outweighs the progress term: a faster climb earns
-  # little over a level one.
-  shaped:
-    peak: 20.0
-    progress: 10.0
+  # A decision every second 50 Hz period: twice the simulated time per gradient step, half the horizon.
+  action_repeat: 2
+  pool: 512
+  v1:
+    peak: 0.4
+  curriculum:
+    levels: 6
+    low: 0.12
+    high: 0.32
+    worlds: 16
   action:
-    form: residual
-    base: pid
-    scale_deg: 1.5
+    form: absolute
     symmetric: true
 train:
-  timesteps: 30000
+  timesteps: 80000
   seed: 0
   n_envs: 1
-  eval_freq: 5000
+  eval_freq: 10000
   eval_heights: [0.29, 0.32]
   eval_seed: 10000
   eval_episodes: 10
-  # The untrained policy is a candidate too (with zero_init_actor and the residual: the PID itself).
-  eval_at_start: true
-  zero_init_actor: true
