@@ -55,6 +55,9 @@ ROOT = Path(__file__).resolve().parents[1]
 META = ROOT / "suspension" / "controllers" / "policies" / "sac_step.json"
 CONFIGS = ROOT / "suspension" / "training" / "configs"
 Row = tuple[str, str, str, bool]
+REPORTED = " (reported)"
+"""A row whose target ends with this is printed with its status but does not count in the exit status
+(``--targets ci``: the issue's targets, which CI reports and does not check)."""
 
 
 def env_kwargs(config: str) -> dict[str, Any]:
@@ -146,8 +149,8 @@ def seed_rows(summary: dict[str, Any], targets: str = "full") -> list[Row]:
         (
             f"seeds meeting success >= 95 % and peak <= {target:.2f} deg ({summary['worlds']})",
             f"{len(meeting)}/{len(seeds)}",
-            f"{len(seeds)}/{len(seeds)}",
-            targets == "ci" or (len(meeting) == len(seeds) and bool(seeds)),
+            f"{len(seeds)}/{len(seeds)}" + (REPORTED if targets == "ci" else ""),
+            len(meeting) == len(seeds) and bool(seeds),
         )
     )
     for k, r in seeds.items():
@@ -167,8 +170,8 @@ def seed_rows(summary: dict[str, Any], targets: str = "full") -> list[Row]:
         (
             f"wall time per seed, training + test (max; 2 cores; moonshot {MOONSHOT_SEED_WALL_S / 60:.0f} min)",
             f"{worst / 60:.1f} min",
-            f"<= {TARGET_SEED_WALL_S / 60:.0f} min",
-            targets == "ci" or worst <= TARGET_SEED_WALL_S,
+            f"<= {TARGET_SEED_WALL_S / 60:.0f} min" + (REPORTED if targets == "ci" else ""),
+            worst <= TARGET_SEED_WALL_S,
         )
     )
     agg = summary.get("aggregate") or {}
@@ -249,8 +252,8 @@ def shipped_rows(targets: str = "full") -> list[Row]:
         (
             f"shipped sac on the {worlds.text()}: crossed, mean peak pitch",
             value,
-            f">= 95 %, <= {rec['peak_target_deg']:.2f}",
-            targets == "ci" or bool(rec["meets_success"] and rec["meets_peak"]),
+            f">= 95 %, <= {rec['peak_target_deg']:.2f}" + (REPORTED if targets == "ci" else ""),
+            bool(rec["meets_success"] and rec["meets_peak"]),
         )
     )
     return rows
@@ -307,8 +310,9 @@ def main() -> int:
     width = max(len(r[0]) for r in rows)
     print(f"{'measurement':<{width}}  {'value':>22}  {'target':<18} status")
     for name, value, target, ok in rows:
-        print(f"{name:<{width}}  {value:>22}  {target:<18} {'ok' if ok else 'MISSED'}")
-    missed = [r[0].strip() for r in rows if not r[3]]
+        status = "ok" if ok else ("missed, not checked" if target.endswith(REPORTED) else "MISSED")
+        print(f"{name:<{width}}  {value:>22}  {target:<18} {status}")
+    missed = [r[0].strip() for r in rows if not r[3] and not r[2].endswith(REPORTED)]
     if missed:
         print(f"{len(missed)} missed targets: " + "; ".join(missed), file=sys.stderr)
         return 1
