@@ -528,7 +528,8 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._prev_action = a
         targets = self.head.targets(a)
         total = dict.fromkeys(V1_TERMS, 0.0)
-        obs, outcome = loop.observation(), ""
+        obs: Observation | None = None
+        outcome = ""
         for k in range(s.action_repeat):
             if k:
                 self._steps += 1  # step() counted the first period
@@ -565,7 +566,8 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                     outcome = "timeout"
             if outcome:
                 break
-        return self._end_v1(obs, outcome, total)
+        # Built only when the first period diverged: every other path ends on a stepped observation.
+        return self._end_v1(obs if obs is not None else loop.observation(), outcome, total)
 
     def _end_v1(
         self, obs: Observation, outcome: str, terms: dict[str, float]
