@@ -283,3 +283,8 @@ def test_v1_passes_gymnasiums_env_checker(curriculum: bool) -> None:
 
     extra = {"curriculum": {"levels": 3, "worlds": 2}} if curriculum else {}
     check_env(_v1(**extra), skip_render_check=True)  # reseeded resets hit the pool: the same observation
+
+
+def test_a_pool_under_a_residual_on_the_mpc_is_refused() -> None:
+    with pytest.raises(SettingsError, match=r"pool=8 .*mpc"):
+        StepTraversalEnv(pool=8, action={"form": "residual", "base": "mpc"})

@@ -265,6 +265,11 @@ class EnvSettings:
         # The agent needs to start on flat ground, ahead of the face.
         check_range("act distance", self.act_distance, 0.8, 50.0, unit="m")
         check_range("pool", self.pool, 0, 100_000)
+        if self.pool and self.action.form == "residual" and self.action.base == "mpc":
+            from suspension.settings import SettingsError
+
+            # The MPC's casadi buffers point at numpy memory: a deep copy of it is not the same controller.
+            raise SettingsError(f"pool={self.pool} with a residual on the mpc: the mpc cannot be pooled; set pool: 0")
         protocols.load(self.protocol)  # a bad name or file is refused here, naming it
         if self.reward == "v1":
             settle = round(rules.SETTLE_TIME * PhysicsSettings().control_hz)
