@@ -288,3 +288,81 @@ def test_v1_passes_gymnasiums_env_checker(curriculum: bool) -> None:
 def test_a_pool_under_a_residual_on_the_mpc_is_refused() -> None:
     with pytest.raises(SettingsError, match=r"pool=8 .*mpc"):
         StepTraversalEnv(pool=8, action={"form": "residual", "base": "mpc"})
+
+
+def _terrain_env(**kw: Any) -> Any:
+    return _v1(pool=0, act_distance=50.0, terrain_share=kw.pop("terrain_share", 1.0), **kw)
+
+
+def test_terrain_share_needs_v1_acting_from_the_start() -> None:
+    with pytest.raises(SettingsError, match=r"terrain_share=0.5 needs reward v1 and act_distance 50.*act_distance 1.2"):
+        _v1(terrain_share=0.5)
+    with pytest.raises(SettingsError, match="reward shaped"):
+        StepTraversalEnv(reward="shaped", act_distance=50.0, terrain_share=0.5)
+    with pytest.raises(SettingsError, match="terrain share"):
+        _terrain_env(terrain_share=1.5)
+    with pytest.raises(SettingsError, match="terrain_share above 0"):
+        _v1(pool=0).reset(seed=0, options={"terrain": True})
+
+
+def test_terrain_resets_draw_the_terrain_protocols_worlds_and_leave_the_curriculum_alone() -> None:
+    from suspension.task.terrains import FAMILIES
+
+    env = _terrain_env(terrain_share=0.5, curriculum={"levels": 3, "worlds": 2})
+    kinds = []
+    for k in range(12):
+        _, info = env.reset(seed=k)
+        kinds.append(info.get("terrain"))
+        if info.get("terrain") is not None:
+            assert info["terrain"] == protocol.load("terrain").family(info["episode_seed"]) in FAMILIES
+            assert "level" not in info
+            env.step(np.zeros(2, dtype=np.float32))
+        else:
+            assert "level" in info
+    assert 0 < sum(k is not None for k in kinds) < 12  # both kinds at a share of one half
+    cur = env.curriculum
+    assert cur is not None
+    cur._levels[:] = [1, 2]
+    _, info = env.reset(seed=1, options={"episode_seed": 1000, "height": 0.12})
+    env.reset(seed=0, options={"terrain": True, "episode_seed": 1008})  # a flat world: crossed at the zero action
+    levels, seeds = cur.levels(), cur.seeds()
+    done = False
+    while not done:
+        *_, term, trunc, out = env.step(np.zeros(2, dtype=np.float32))
+        done = term or trunc
+    assert out["outcome"] == "crossed"
+    env.reset(seed=2, options={"terrain": True, "episode_seed": 1009})
+    # The terrain episode's crossing moved no curriculum world's level, nor did the reset after it.
+    assert list(cur.levels()) == list(levels) == [1, 2] and cur.seeds() == seeds
+
+
+def test_a_terrain_episode_is_the_harness_episode_of_the_same_policy() -> None:
+    """The env acting from the start on a terrain world runs the harness's episode of its adapter, bit for bit."""
+    from suspension.controllers.sac import SacController
+
+    seed = 1003  # a training seed of the ditch family
+    terrain = protocol.load("terrain")
+    env = _terrain_env()
+    _, info = env.reset(seed=0, options={"terrain": True, "episode_seed": seed})
+    assert info["terrain"] == terrain.family(seed)
+    action = np.array([0.3, -0.2], dtype=np.float32)
+    while True:
+        *_, term, trunc, out = env.step(action)
+        if term or trunc:
+            break
+
+    class Constant:
+        observation_space = env.observation_space
+        action_space = env.action_space
+
+        def predict(self, x: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+            return action.copy(), None
+
+    act = ActionSettings(symmetric=True)
+    ctrl = SacController(model=Constant(), observation="scaled", act_distance=50.0, action=act, action_repeat=2)
+    world = terrain.world(Scenario(), seed)
+    ep = run_episode(ctrl, world, seed)
+    assert out["outcome"] == ep.metrics["outcome"]
+    assert out["peak_pitch_deg"] == ep.metrics["peak_pitch_deg"]
+    # The env's step limit is the harness's own for this world (its course plus the paper's 430 periods).
+    assert env.unwrapped._limit == math.ceil(world.limit() * world.physics.control_hz)

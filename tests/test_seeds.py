@@ -95,6 +95,23 @@ def test_summary_says_missed_for_a_seed_below_target():
     assert "| 1 | final | 3/4 | stalled 1 |" in md and "MISSED" in md and "1/2 seeds" in md
 
 
+def test_comparison_states_each_runs_kept_step_and_minutes(tmp_path):
+    from suspension.training.seeds import aggregate, compare_markdown
+
+    refs = {"passive": _rows([17.0] * 4), "pid": _rows([15.0] * 4)}
+    runs = []
+    for seed, (step, wall) in enumerate(((30_000, 600.0), (50_000, 1200.0), (70_000, 3000.0))):
+        policy = tmp_path / f"s{seed}" / "best_model.zip"
+        policy.parent.mkdir()
+        policy.write_bytes(b"")
+        policy.with_suffix(".json").write_text(json.dumps({"timesteps": step}))
+        runs.append({"seed": seed, "rows": _rows([14.0] * 4), "wall_s": wall, "policy": str(policy)})
+    md = compare_markdown({"runs/x": aggregate("sac", runs, refs, TestWorlds(episodes=4))})
+    row = next(line for line in md.splitlines() if line.startswith("| runs/x |"))
+    # Medians over the three seeds: kept at 50,000 steps, 20.0 minutes per seed.
+    assert "| 3 | 0/3 | 50,000 | 20.0 |" in row
+
+
 @pytest.mark.parametrize(
     "flags, match",
     [

@@ -63,7 +63,7 @@ def shipped_policy_path() -> Path:
 
 
 def _algo_of(path: Path) -> str:
-    """``sac``, ``td3`` or ``ppo`` from the policy class recorded in an SB3 zip (DDPG saves TD3's policy)."""
+    """The algorithm from the policy class recorded in an SB3 zip (DDPG saves TD3's policy)."""
     try:
         with zipfile.ZipFile(path) as zf:
             data = json.loads(zf.read("data"))
@@ -75,6 +75,8 @@ def _algo_of(path: Path) -> str:
             return algo
     if module.endswith("common.policies"):  # PPO saves the generic ActorCriticPolicy
         return "ppo"
+    if module == "suspension.training.rlpd":  # SAC's policy with LayerNorm critics (RLPD's)
+        return "sac"
     raise PolicyLoadError(
         f"policy file {path}: unsupported policy class module {module!r} (SAC, TQC, CrossQ, TD3, DDPG or PPO)"
     )

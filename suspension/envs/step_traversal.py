@@ -88,7 +88,14 @@ whose ``(world, height)`` was simulated before restores a copy of it, the same
 episode bit for bit). A ``curriculum`` (:mod:`suspension.task.curriculum`, off
 unless set) draws each reset's world and its step height from the worlds'
 levels instead of ``height_range`` and the training seeds, and moves the level
-by the episode's outcome. v0's settings keep v0's behaviour exactly.
+by the episode's outcome. ``terrain_share`` (v1, off unless set) makes that
+fraction of resets a world of the ``terrain`` protocol instead: a training
+seed's family (flat, step, drop, asymmetric step, ditch, steps, slope, rough,
+rocks in turn by seed) with its own drawn parameters. Most families have no
+face to take over at, so such a run acts from the start (``act_distance`` 50,
+the no-face sentinel: every episode is its whole course, run-up included, and
+the step limit is the harness's own, the course's driving time plus
+``max_steps``). v0's settings keep v0's behaviour exactly.
 """
 
 from __future__ import annotations
@@ -114,6 +121,7 @@ from suspension.task import reward_v1, rules, splits
 from suspension.task.curriculum import Curriculum, CurriculumSettings
 from suspension.task.loop import ClosedLoop, build_loop
 from suspension.task.observation import (
+    NO_OBSTACLE_DISTANCE,
     OBS_BOUND,
     OBSERVATIONS,
     Observation,
@@ -145,6 +153,9 @@ V1_DEFAULTS: dict[str, Any] = {
 }
 """What ``suspension/StepTraversal-v1`` sets beyond :class:`EnvSettings`' defaults (``gym.make`` kwargs)."""
 V1_TERMS = reward_v1.TERMS
+TERRAIN_COURSE_STEPS = 2_000
+"""A bound on the control periods of driving any course from its start at the slowest speed (40 s at 50 Hz:
+the longest terrain course, four faces 3 m apart after a 5 m run-up, is about 17 m), for the reward's margin."""
 """Names of the v1 reward's terms, as reported in ``info`` (``reward_<name>``)."""
 PAPER_HEIGHTS = (0.25, 0.32)
 """The paper's step-height range, m."""
@@ -243,6 +254,10 @@ class EnvSettings:
     pool: int = 0
     """Run-up pool capacity (0: off): the simulated run-up of a ``(world, height)`` is kept, and a later reset
     of the same pair restores a copy of it instead of simulating it again (:mod:`suspension.envs.runups`)."""
+    terrain_share: float = 0.0
+    """v1: the fraction of resets whose world is the ``terrain`` protocol's (a training seed's family and its
+    drawn parameters) instead of ``protocol``'s step or the curriculum's; needs ``act_distance`` 50 (acting from
+    the start: most families have no face to take over at)."""
     reuse_approach: bool = True
     """Record the first reset's hands-off run-up and restore it at later resets instead of simulating it
     again (same numbers bit for bit, as the step is not reached in it; only the IMU noise is replayed)."""
@@ -265,6 +280,15 @@ class EnvSettings:
         # The agent needs to start on flat ground, ahead of the face.
         check_range("act distance", self.act_distance, 0.8, 50.0, unit="m")
         check_range("pool", self.pool, 0, 100_000)
+        check_range("terrain share", self.terrain_share, 0.0, 1.0)
+        if self.terrain_share and (self.reward != "v1" or self.act_distance < NO_OBSTACLE_DISTANCE):
+            from suspension.settings import SettingsError
+
+            raise SettingsError(
+                f"terrain_share={self.terrain_share} needs reward v1 and act_distance {NO_OBSTACLE_DISTANCE:g} "
+                f"(acting from the start; most terrain families have no face), not reward {self.reward} "
+                f"and act_distance {self.act_distance:g}"
+            )
         if self.pool and self.action.form == "residual" and self.action.base == "mpc":
             from suspension.settings import SettingsError
 
@@ -273,7 +297,9 @@ class EnvSettings:
         protocols.load(self.protocol)  # a bad name or file is refused here, naming it
         if self.reward == "v1":
             settle = round(rules.SETTLE_TIME * PhysicsSettings().control_hz)
-            margin = self.v1.margin(self.max_steps + settle)
+            # Acting from the start, an episode also drives its course: bound it by the longest one drawn.
+            course = TERRAIN_COURSE_STEPS if self.act_distance >= NO_OBSTACLE_DISTANCE else 0
+            margin = self.v1.margin(self.max_steps + settle + course)
             if margin <= 0:
                 from suspension.settings import SettingsError
 
@@ -324,6 +350,8 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.head = ActionHead(act)
         """Maps the policy's action to link targets (a residual runs its base controller here)."""
         self._protocol = protocols.load(self.settings.protocol)
+        self._terrain = protocols.load("terrain") if self.settings.terrain_share else None
+        self._limit = self.settings.max_steps
         self._scenario = Scenario(
             approach=self.settings.approach,
             speed=self.settings.speed,
@@ -368,8 +396,20 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         s = self.settings
         options = options or {}
         level = -1
+        self._close_curriculum(crossed=False)  # an episode abandoned by a reset is not a crossing
+        terrain = bool(options.get("terrain", False))
+        if self._terrain is not None and not ({"height", "episode_seed", "terrain"} & options.keys()):
+            terrain = bool(self.np_random.random() < s.terrain_share)
+        if terrain:
+            if self._terrain is None:
+                from suspension.settings import SettingsError
+
+                raise SettingsError("reset option terrain needs terrain_share above 0")
+            seed_t = options.get("episode_seed")
+            if seed_t is None:
+                seed_t = int(self.np_random.integers(splits.TRAIN.low, splits.TRAIN.high))
+            return self._reset_terrain(int(seed_t))
         if self.curriculum is not None and not ({"height", "episode_seed"} & options.keys()):
-            self._close_curriculum(crossed=False)  # an episode abandoned by a reset is not a crossing
             episode_seed, level, height = self.curriculum.draw(self.np_random)
             self._curriculum_open = True
             options = {"height": height, "episode_seed": episode_seed}
@@ -387,6 +427,10 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         info: dict[str, Any] = {"height": height, "episode_seed": episode_seed}
         if level >= 0:
             info["level"] = level
+        self._limit = s.max_steps
+        if s.act_distance >= NO_OBSTACLE_DISTANCE:
+            base_h = dataclasses.replace(self._scenario, step_height=height)
+            self._limit = self._episode_limit(self._protocol.world(base_h, episode_seed))
         pooled = self.pool.take((episode_seed, height))
         if pooled is not None:
             # A copy of this world's run-up at this height, simulated by an earlier reset: the same state
@@ -420,6 +464,42 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.head.observe(obs)
         if self.pool.capacity:
             self.pool.put((episode_seed, height), (loop, self.head, obs, self._face))
+        self._start_episode()
+        return self._input(obs), info
+
+    def _episode_limit(self, world: Scenario) -> int:
+        """Acting from the start, the harness's own step limit for ``world``.
+
+        That is its course's driving time plus ``max_steps`` periods (after a run-up to ``act_distance`` the
+        limit is ``max_steps``).
+        """
+        return math.ceil(world.limit() * world.physics.control_hz) - PAPER_STEPS + self.settings.max_steps
+
+    def _reset_terrain(self, episode_seed: int) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """A world of the terrain protocol (``terrain_share``): its whole course from the start, no run-up driven."""
+        assert self._terrain is not None
+        check_range("episode seed", episode_seed, 0, 2**31 - 1)
+        self._close_render()
+        world = self._terrain.world(self._scenario, episode_seed)
+        family = self._terrain.family(episode_seed)
+        info: dict[str, Any] = {"height": world.step_height, "episode_seed": episode_seed, "terrain": family}
+        key = ("terrain", episode_seed)
+        pooled = self.pool.take(key)
+        if pooled is not None:
+            self._loop, self.head, obs, self._face = pooled
+            info["pooled"] = True
+        else:
+            self._loop = loop = build_loop(world, "servo", episode_seed)
+            loop.perception.sense_preview = self.head.base is not None or self.settings.observation == "scaled"
+            obs = loop.reset(seed=episode_seed, speed=world.speed)
+            self.head.reset(seed=episode_seed)
+            faces = loop.sim.faces()
+            self._face = faces[0] if faces else None
+            self.head.observe(obs)
+            if self.pool.capacity:
+                self.pool.put(key, (loop, self.head, obs, self._face))
+        self._height = world.step_height
+        self._limit = self._episode_limit(world)
         self._start_episode()
         return self._input(obs), info
 
@@ -472,7 +552,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """Apply one action for one control period."""
-        if self._loop is None or self._face is None:
+        if self._loop is None or (self._face is None and self._terrain is None):
             raise RuntimeError("call reset() before step()")
         s = self.settings
         loop, sim = self._loop, self._loop.sim
@@ -567,7 +647,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 window = s.stall_steps
                 if window and len(self._xs) > window and x - self._xs[-1 - window] < STALL_DISTANCE:
                     outcome = "stalled"
-                elif self._steps >= s.max_steps:
+                elif self._steps >= self._limit:
                     outcome = "timeout"
             if outcome:
                 break

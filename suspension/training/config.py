@@ -106,6 +106,9 @@ class SacHyper:
     """Steps between fresh gSDE noise matrices (-1: once per rollout)."""
     use_sde_at_warmup: bool = True
     """Explore with gSDE instead of uniform random actions before ``learning_starts``."""
+    critic_layer_norm: bool = False
+    """A LayerNorm after every hidden layer of the critics (RLPD's, :mod:`suspension.training.rlpd`): bounds
+    their extrapolation beyond the data, for runs that learn beside demonstrations. SAC only."""
 
     def __post_init__(self) -> None:
         # A bare number in the YAML (ent_coef: 0.1) means that fixed coefficient.
@@ -135,6 +138,8 @@ class TqcHyper(SacHyper):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.critic_layer_norm:
+            raise SettingsError("critic_layer_norm: SAC's critics only; TQC's quantile critics have no such setting")
         check_range("n_quantiles", self.n_quantiles, 1, 1000)
         check_range("n_critics", self.n_critics, 1, 20)
         check_range("top quantiles to drop per net", self.top_quantiles_to_drop_per_net, 0, self.n_quantiles - 1)
@@ -307,12 +312,18 @@ class TrainSettings:
     so the worlds that choose the kept model are neither trained on nor reported."""
     eval_episodes: int = 1
     """Episodes (validation worlds, seeds ``eval_seed`` up) per height in each evaluation."""
+    eval_terrain_worlds: int = 0
+    """Terrain-protocol validation worlds added to each periodic evaluation (episode seeds ``eval_seed`` up, so
+    the families in turn: 9 is one world of each); 0: none. For runs that train on ``env.terrain_share``."""
     torch_threads: int = 1
     """Torch intra-op threads (small MLPs train fastest on one)."""
     demo_controller: str = ""
     """Registered controller whose episodes seed the replay buffer ("" for none; off-policy algorithms)."""
     demo_episodes: int = 0
     """Episodes of ``demo_controller`` put in the replay buffer before training (noise seeds from 20000 up)."""
+    demo_ratio: float = 0.0
+    """Fraction of every gradient batch drawn from the demonstrations, kept in a buffer of their own (RLPD's
+    symmetric sampling, :mod:`suspension.training.rlpd`: 0.5); 0: they go into the learner's replay buffer."""
     bc_steps: int = 0
     """Behaviour-cloning gradient steps of the actor on the demonstrations before training (0: none)."""
     bc_interleave: int = 0
@@ -335,6 +346,9 @@ class TrainSettings:
         _check_types(self)
         check_range("timesteps", self.timesteps, 1, 1_000_000_000)
         check_range("demo episodes", self.demo_episodes, 0, 10_000)
+        check_range("demo ratio", self.demo_ratio, 0.0, 0.95)
+        if self.demo_ratio and not self.demo_episodes:
+            raise SettingsError(f"demo_ratio {self.demo_ratio} needs demonstrations: set demo_episodes above 0")
         check_range("bc steps", self.bc_steps, 0, 1_000_000)
         check_range("bc interleave", self.bc_interleave, 0, 10_000)
         check_range("bc decay steps", self.bc_decay_steps, 0, 1_000_000_000)
@@ -349,9 +363,11 @@ class TrainSettings:
         check_range("n_envs", self.n_envs, 1, 64)
         check_range("eval freq", self.eval_freq, 1, 1_000_000_000)
         check_range("eval episodes", self.eval_episodes, 1, 1000)
+        check_range("eval terrain worlds", self.eval_terrain_worlds, 0, 1000)
         from suspension.task import splits
 
-        splits.check(list(range(self.eval_seed, self.eval_seed + self.eval_episodes)), splits.VALIDATION, "eval seed")
+        n = max(self.eval_episodes, self.eval_terrain_worlds)
+        splits.check(list(range(self.eval_seed, self.eval_seed + n)), splits.VALIDATION, "eval seed")
         check_range("torch threads", self.torch_threads, 1, 64)
         for h in self.eval_heights:
             check_range("eval height", h, 0.05, 0.45, unit="m")
@@ -364,11 +380,13 @@ def _check_sections(run: Any, hyper: type[Any]) -> None:
         if not isinstance(value, cls):
             raise SettingsError(f"{name}: expected a mapping of {cls.__name__} settings, got {value!r}")
     act = run.env.action
-    if run.train.demo_episodes and (act.form != "absolute" or act.symmetric):
+    if run.train.demo_episodes and act.form != "absolute":
         raise SettingsError(
-            "demonstrations (demo_episodes) record absolute four-link actions: they need env.action form "
-            f"absolute and symmetric false, not {act.form}{' symmetric' if act.symmetric else ''}"
+            f"demonstrations (demo_episodes) record absolute link targets: they need env.action form absolute, "
+            f"not {act.form}"
         )
+    if run.train.demo_ratio and hyper is PpoHyper:
+        raise SettingsError("demo_ratio: PPO is on-policy and has no replay buffer to mix demonstrations into")
 
 
 @dataclass(frozen=True)

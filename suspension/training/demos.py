@@ -21,8 +21,12 @@ experience instead of from scratch:
 
 The demonstrator sees the same :class:`~suspension.controllers.base.Observation`
 the harness gives it; its link targets become actions by dividing by 37 deg
-(clipped to [-1, 1]). PPO, being on-policy, has no replay buffer and ignores
-both settings.
+(clipped to [-1, 1]; a symmetric action takes the mean of each left/right pair).
+With a curriculum the demonstrations visit its training worlds at every level
+(:func:`demo_options`). With ``demo_ratio`` the demonstrations stay in a buffer of
+their own and make up that fraction of every gradient batch (RLPD's symmetric
+sampling, :mod:`suspension.training.rlpd`). PPO, being on-policy, has no replay
+buffer and ignores these settings.
 """
 
 from __future__ import annotations
@@ -37,36 +41,62 @@ DEMO_SEED = 20_000
 """First env seed of the demonstration episodes."""
 
 
-def collect(model: Any, cfg: Any, buffers: list[Any] | None = None) -> dict[str, float]:
-    """Run the demonstrator in the task and add every transition to ``model.replay_buffer``.
+def demo_options(cfg: Any, episode: int) -> dict[str, Any]:
+    """The reset options of demonstration ``episode``: with a curriculum, its worlds at every level in turn.
 
-    Args:
-        model: The SB3 off-policy model.
-        cfg: The run configuration (``cfg.train.demo_*`` and the task ``cfg.env``).
-        buffers: Replay buffers to fill (default: the model's own).
+    With ``env.curriculum`` on, episode ``k`` is the curriculum's world ``k mod worlds`` at level
+    ``(k div worlds) mod levels``: the first ``worlds`` episodes at the lowest step, the next at the
+    one above, ..., so that ``worlds x levels`` episodes show every training world at every height the
+    learner will meet (training seeds only). Without one the env draws both from its seeded generator
+    (empty options), as for a training episode.
+    """
+    cur = cfg.env.curriculum
+    if not cur.enabled:
+        return {}
+    level = (episode // cur.worlds) % cur.levels
+    return {"episode_seed": cur.first_seed + episode % cur.worlds, "height": cur.height(level)}
+
+
+def demo_action(command: Any, action: Any) -> np.ndarray[Any, np.dtype[np.float32]]:
+    """The normalised absolute action whose link targets are the demonstrator's ``command`` (rad, paper order).
+
+    ``u = 37 deg x a`` inverted and clipped to [-1, 1]; a ``symmetric`` action (``[rear, front]``) takes the
+    mean of the left and right link of each pair (equal on a step square to the path).
+    """
+    a = np.clip(np.asarray(command, dtype=float) / LINK_LIMIT, -1.0, 1.0)
+    if action.symmetric:
+        a = np.array([a[0:2].mean(), a[2:4].mean()])
+    return a.astype(np.float32)
+
+
+def run_demos(cfg: Any) -> tuple[list[tuple[Any, ...]], dict[str, float]]:
+    """Run the demonstrator in the training task: its transitions and their counts (the env's own reward).
 
     Returns:
-        Counts and means of the demonstrations (episodes, transitions, crossed, mean peak pitch).
+        The transitions ``(obs, next_obs, action, reward, done, info)`` in order, and the counts and means
+        (episodes, transitions, crossed, mean peak pitch over the episodes).
     """
     import gymnasium as gym
 
     import suspension.envs  # noqa: F401 - registers the env
     from suspension.controllers import make
-    from suspension.envs.step_traversal import ENV_ID
+    from suspension.envs.step_traversal import ENV_ID, ENV_ID_V1
     from suspension.settings import to_dict
 
-    env = gym.make(ENV_ID, **to_dict(cfg.env))
+    kwargs = to_dict(cfg.env)
+    kwargs["pool"] = 0  # each demonstrated (world, height) is run once: nothing to restore
+    env = gym.make(ENV_ID_V1 if kwargs.get("reward") == "v1" else ENV_ID, **kwargs)
     ctrl = make(cfg.train.demo_controller)
     rows: list[tuple[Any, ...]] = []
     crossed = 0
     peaks: list[float] = []
     for ep in range(cfg.train.demo_episodes):
-        obs, _ = env.reset(seed=DEMO_SEED + ep)
+        options = demo_options(cfg, ep)
+        obs, _ = env.reset(seed=DEMO_SEED + ep, options=options or None)
         ctrl.reset(seed=DEMO_SEED + ep)
         while True:
             target = ctrl.act(env.unwrapped.loop.observation())  # type: ignore[attr-defined]
-            cmd = np.zeros(4) if target is None else np.asarray(target, float)
-            action = np.clip(cmd / LINK_LIMIT, -1.0, 1.0).astype(np.float32)
+            action = demo_action(np.zeros(4) if target is None else target, cfg.env.action)
             nxt, reward, term, trunc, info = env.step(action)
             timeout = {"TimeLimit.truncated": trunc and not term}
             rows.append((obs, nxt, action, float(reward), float(term or trunc), timeout))
@@ -76,12 +106,22 @@ def collect(model: Any, cfg: Any, buffers: list[Any] | None = None) -> dict[str,
                 peaks.append(float(info.get("peak_pitch_deg", np.nan)))
                 break
     env.close()
-    # The buffer stores n_envs transitions per row; any order is a valid replay buffer.
-    n = model.replay_buffer.n_envs
+    stats = {
+        "episodes": float(cfg.train.demo_episodes),
+        "transitions": float(len(rows)),
+        "crossed": float(crossed),
+        "mean_peak_pitch_deg": float(np.mean(peaks)) if peaks else float("nan"),
+    }
+    return rows, stats
+
+
+def fill(buffers: list[Any], rows: list[tuple[Any, ...]]) -> int:
+    """Add the transitions to each buffer, ``n_envs`` per row (any order is a valid replay); how many went in."""
+    n = buffers[0].n_envs
     usable = len(rows) - len(rows) % n
     for k in range(0, usable, n):
         chunk = rows[k : k + n]
-        for buf in buffers or [model.replay_buffer]:
+        for buf in buffers:
             buf.add(
                 np.stack([c[0] for c in chunk]),
                 np.stack([c[1] for c in chunk]),
@@ -90,12 +130,23 @@ def collect(model: Any, cfg: Any, buffers: list[Any] | None = None) -> dict[str,
                 np.array([c[4] for c in chunk], np.float32),
                 [c[5] for c in chunk],
             )
-    return {
-        "episodes": float(cfg.train.demo_episodes),
-        "transitions": float(usable),
-        "crossed": float(crossed),
-        "mean_peak_pitch_deg": float(np.mean(peaks)) if peaks else float("nan"),
-    }
+    return usable
+
+
+def collect(model: Any, cfg: Any, buffers: list[Any] | None = None) -> dict[str, float]:
+    """Run the demonstrator in the task and add every transition to ``model.replay_buffer`` (or ``buffers``).
+
+    Args:
+        model: The SB3 off-policy model.
+        cfg: The run configuration (``cfg.train.demo_*`` and the task ``cfg.env``).
+        buffers: Replay buffers to fill (default: the model's own).
+
+    Returns:
+        Counts and means of the demonstrations (episodes, transitions stored, crossed, mean peak pitch).
+    """
+    rows, stats = run_demos(cfg)
+    stats["transitions"] = float(fill(buffers or [model.replay_buffer], rows))
+    return stats
 
 
 def demo_buffer(model: Any, size: int) -> Any:

@@ -487,9 +487,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
 def compare_markdown(summaries: dict[str, dict[str, Any]]) -> str:
     """Several algorithms' several-seed summaries side by side (rliable's IQM and success, targets met)."""
     lines = [
-        "| run | algorithm | seeds | kept their untrained start | IQM peak pitch deg [95%] | success [95%] "
-        "| seeds meeting the targets |",
-        "|---|---|---|---|---|---|---|",
+        "| run | algorithm | seeds | kept their untrained start | kept at step (median) | wall min per seed (median) "
+        "| IQM peak pitch deg [95%] | success [95%] | seeds meeting the targets |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     worlds = set()
     for raw, s in summaries.items():
@@ -497,16 +497,21 @@ def compare_markdown(summaries: dict[str, dict[str, Any]]) -> str:
         agg = s.get("aggregate") or {}
         i, k = agg.get("iqm_peak_pitch_deg"), agg.get("success")
         t = s["targets"]
+        rows = list(s["seeds"].values())
+        steps = [x for x in (kept_at(r["policy"]) for r in rows) if x is not None]
+        walls = [float(r["wall_s"]) / 60.0 for r in rows if "wall_s" in r]
         lines.append(
-            f"| {raw} | {s['algo'].upper()} | {len(s['seeds'])} "
-            f"| {sum(kept_at(r['policy']) == 1 for r in s['seeds'].values())}/{len(s['seeds'])} "
+            f"| {raw} | {s['algo'].upper()} | {len(rows)} "
+            f"| {sum(kept_at(r['policy']) == 1 for r in rows)}/{len(rows)} "
+            f"| {f'{float(np.median(steps)):,.0f}' if steps else '-'} "
+            f"| {f'{float(np.median(walls)):.1f}' if walls else '-'} "
             f"| {_fmt(i['value'], i['interval']) if i else '-'} "
             f"| {_fmt(k['value'], k['interval']) if k else '-'} | {t['seeds_meeting']}/{t['seeds']} |"
         )
     refs = next(iter(summaries.values()))["references"] if summaries else {}
     for name, r in refs.items():
         lines.append(
-            f"| {name} | reference | - | - | {r.get('iqm_text', '-')} (mean {r['mean_peak_pitch_deg']:.2f}) "
+            f"| {name} | reference | - | - | - | - | {r.get('iqm_text', '-')} (mean {r['mean_peak_pitch_deg']:.2f}) "
             f"| {r['crossed']}/{r['worlds']} | |"
         )
     caption = "; ".join(sorted(worlds))

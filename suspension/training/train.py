@@ -114,6 +114,10 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
     }
     if algo != "crossq":  # CrossQ has no target networks
         off["tau"] = h.tau
+    if cfg.train.demo_ratio:
+        from suspension.training.rlpd import MixedReplayBuffer  # torch: only when asked for
+
+        off["replay_buffer_class"] = MixedReplayBuffer
     ent: float | str = ""
     if algo in ("sac", "tqc", "crossq"):
         ent = h.ent_coef if h.ent_coef.startswith("auto") else float(h.ent_coef)
@@ -154,8 +158,13 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
         )
     if algo == "sac":
         sac_cls = _sac_with_actor_rate(h.actor_learning_rate) if h.actor_learning_rate else sb3.SAC
+        policy: Any = "MlpPolicy"
+        if h.critic_layer_norm:
+            from suspension.training.rlpd import LayerNormSacPolicy
+
+            policy = LayerNormSacPolicy
         return sac_cls(
-            "MlpPolicy",
+            policy,
             ent_coef=ent,
             use_sde=h.use_sde,
             sde_sample_freq=h.sde_sample_freq,
@@ -219,12 +228,13 @@ def policy_controller(model: Any, cfg: Any) -> Any:
 
 
 def evaluate_model(
-    model: Any, cfg: Any, heights: tuple[float, ...], seed: int, episodes: int = 1
+    model: Any, cfg: Any, heights: tuple[float, ...], seed: int, episodes: int = 1, terrain_worlds: int = 0
 ) -> list[dict[str, Any]]:
     """Run the deterministic policy in the evaluation harness on each height, on the run's protocol's worlds.
 
     Each height gets ``episodes`` episodes with episode seeds ``seed``, ``seed + 1``, ... (the
-    validation seeds: each seed is a world of the protocol); one row per episode.
+    validation seeds: each seed is a world of the protocol); then ``terrain_worlds`` worlds of the
+    terrain protocol, seeds ``seed`` up (its families in turn, their own heights); one row per episode.
     """
     from suspension.evaluation.harness import run_episode
     from suspension.task import protocol
@@ -232,7 +242,7 @@ def evaluate_model(
 
     ctrl = policy_controller(model, cfg)
     proto = protocol.load(cfg.env.protocol)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for h in heights:
         scen = Scenario(
             step_height=h, speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, estimator=cfg.env.estimator, seed=seed
@@ -243,6 +253,21 @@ def evaluate_model(
                 {
                     "height": h,
                     "seed": seed + k,
+                    "crossed": bool(m["crossed"]),
+                    "peak_pitch_deg": float(m["peak_pitch_deg"]),
+                }
+            )
+    if terrain_worlds:
+        terrain = protocol.load("terrain")
+        base = Scenario(speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, estimator=cfg.env.estimator, seed=seed)
+        for k in range(terrain_worlds):
+            world = terrain.world(base, seed + k)
+            m = run_episode(ctrl, world, seed + k).metrics
+            rows.append(
+                {
+                    "height": world.step_height,
+                    "seed": seed + k,
+                    "terrain": str(terrain.family(seed + k)),
                     "crossed": bool(m["crossed"]),
                     "peak_pitch_deg": float(m["peak_pitch_deg"]),
                 }
@@ -291,10 +316,10 @@ def build_callbacks(
     t = cfg.train
     freeze = ActorFreeze(t.actor_freeze_steps) if algo != "ppo" and t.actor_freeze_steps > 0 else None
     curves = CurveLogger(out / "curves.csv")
-    worlds = len(t.eval_heights) * t.eval_episodes
+    worlds = len(t.eval_heights) * t.eval_episodes + t.eval_terrain_worlds
     evaluation = HarnessEval(
         out,
-        evaluate=lambda m: evaluate_model(m, cfg, t.eval_heights, t.eval_seed, t.eval_episodes),
+        evaluate=lambda m: evaluate_model(m, cfg, t.eval_heights, t.eval_seed, t.eval_episodes, t.eval_terrain_worlds),
         score=eval_score,
         meta=meta if meta is not None else {"config": config_dict(algo, cfg)},
         freeze=freeze,
@@ -487,15 +512,21 @@ def _train(algo: str, cfg: Any, out: Path, argv: list[str] | None, progress: boo
         t0 = time.perf_counter()
         demos: Any = None
         if t.demo_episodes and algo != "ppo":
-            from suspension.training.demos import behaviour_clone, collect, demo_buffer
+            from suspension.training.demos import behaviour_clone, demo_buffer, fill, run_demos
 
-            _say(f"demonstrations: {t.demo_episodes} {t.demo_controller} episodes into the replay buffer ...")
-            buffers = [model.replay_buffer]
-            if t.bc_interleave:
+            where = f"{t.demo_ratio:.0%} of every batch" if t.demo_ratio else "the replay buffer"
+            _say(f"demonstrations: {t.demo_episodes} {t.demo_controller} episodes, for {where} ...")
+            rows, stats_f = run_demos(cfg)
+            stats: dict[str, Any] = dict(stats_f)
+            # Mixed batches keep the demonstrations apart (RLPD); otherwise they join the learner's replay.
+            buffers = [] if t.demo_ratio else [model.replay_buffer]
+            if t.bc_interleave or t.demo_ratio:
                 # Kept out of the model so that it is not saved in the policy zip.
-                demos = demo_buffer(model, 600 * t.demo_episodes)
+                demos = demo_buffer(model, max(len(rows), 1))
                 buffers.append(demos)
-            stats: dict[str, Any] = dict(collect(model, cfg, buffers))
+            stats["transitions"] = float(fill(buffers, rows))
+            if t.demo_ratio:
+                model.replay_buffer.attach(demos, t.demo_ratio)
             stats["collect_s"] = time.perf_counter() - t0
             _say(
                 f"demonstrations: {int(stats['episodes'])} episodes, {int(stats['transitions'])} transitions, "
