@@ -180,11 +180,13 @@ def seed_rows(summary: dict[str, Any], targets: str = "full") -> list[Row]:
     )
     agg = summary.get("aggregate") or {}
     if agg:
+        from suspension.training.seeds import interval_text
+
         i = agg["iqm_peak_pitch_deg"]
         rows.append(
             (
                 "rliable IQM peak pitch over seeds x worlds (crossings)",
-                f"{i['value']:.2f} [{i['interval'][0]:.2f}, {i['interval'][1]:.2f}]",
+                interval_text(i["value"], i["interval"]),
                 "",
                 True,
             )

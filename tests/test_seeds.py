@@ -79,6 +79,10 @@ def test_rliable_aggregate_is_seeded_and_skips_failures():
     assert a["success"]["value"] == pytest.approx(99 / 100)
     iqm = a["iqm_peak_pitch_deg"]
     assert 14.0 < iqm["interval"][0] <= iqm["value"] <= iqm["interval"][1] < 15.0
+    # One seed: the bootstrap over seeds has nothing to resample; no interval rather than a zero-width one.
+    one = rliable_aggregate(m[:1])
+    assert all(math.isnan(v) for v in one["iqm_peak_pitch_deg"]["interval"] + one["success"]["interval"])
+    assert 14.0 < one["iqm_peak_pitch_deg"]["value"] < 15.0
 
 
 def test_summary_says_missed_for_a_seed_below_target():

@@ -403,7 +403,12 @@ def rliable_aggregate(matrix: np.ndarray) -> dict[str, Any]:
             point, interval = rly.get_interval_estimates(
                 {"x": matrix}, fn, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(BOOTSTRAP_SEED)
             )
-            out[name] = {"value": float(point["x"][0]), "interval": [float(v) for v in interval["x"][:, 0]]}
+            bounds = [float(v) for v in interval["x"][:, 0]]
+            if matrix.shape[0] < 2:
+                # The bootstrap resamples seeds within each world: one seed gives a zero-width interval, which
+                # would read as certainty. No interval is stated instead.
+                bounds = [math.nan, math.nan]
+            out[name] = {"value": float(point["x"][0]), "interval": bounds}
     return out
 
 
@@ -460,7 +465,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         ok = "met" if r["meets_success"] and r["meets_peak"] else "MISSED"
         lines.append(
             f"| {seed} | {_kept_text(r['policy'])} | {r['crossed']}/{r['worlds']} | {fails} "
-            f"| {_fmt(r['mean_peak_pitch_deg'], r['peak_pitch_interval'])} "
+            f"| {interval_text(r['mean_peak_pitch_deg'], r['peak_pitch_interval'])} "
             f"| {_fmt_d(r.get('minus_pid'))} | {_fmt_d(r.get('minus_passive'))} | {r['max_peak_roll_deg']:.2f} "
             f"| {r['wall_s'] / 60:.1f} | {ok} |"
         )
@@ -471,11 +476,10 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     agg = summary["aggregate"]
     if agg:
         i, s = agg["iqm_peak_pitch_deg"], agg["success"]
-        lines += [
-            "",
-            f"rliable over seeds x worlds: IQM peak pitch {_fmt(i['value'], i['interval'])} deg (crossings only), "
-            f"success {_fmt(s['value'], s['interval'])}",
-        ]
+        one = len(summary["seeds"]) < 2  # a run recorded before one seed's interval was left out
+        i_text = interval_text(i["value"], _NO_INTERVAL if one else i["interval"])
+        s_text = interval_text(s["value"], _NO_INTERVAL if one else s["interval"])
+        lines += ["", f"rliable over seeds x worlds: IQM peak pitch {i_text} deg (crossings only), success {s_text}"]
     t = summary["targets"]
     lines.append(
         f"targets per seed: success >= {t['success']:.0%} and mean peak pitch <= {t['floor_factor']:g} x the "
@@ -505,8 +509,9 @@ def compare_markdown(summaries: dict[str, dict[str, Any]]) -> str:
             f"| {sum(kept_at(r['policy']) == 1 for r in rows)}/{len(rows)} "
             f"| {f'{float(np.median(steps)):,.0f}' if steps else '-'} "
             f"| {f'{float(np.median(walls)):.1f}' if walls else '-'} "
-            f"| {_fmt(i['value'], i['interval']) if i else '-'} "
-            f"| {_fmt(k['value'], k['interval']) if k else '-'} | {t['seeds_meeting']}/{t['seeds']} |"
+            f"| {interval_text(i['value'], _NO_INTERVAL if len(rows) < 2 else i['interval']) if i else '-'} "
+            f"| {interval_text(k['value'], _NO_INTERVAL if len(rows) < 2 else k['interval']) if k else '-'} "
+            f"| {t['seeds_meeting']}/{t['seeds']} |"
         )
     refs = next(iter(summaries.values()))["references"] if summaries else {}
     for name, r in refs.items():
@@ -538,16 +543,23 @@ def _kept_text(policy: str | Path) -> str:
     return "start (untrained)" if step <= 1 else f"{step:,}"
 
 
-def _fmt(v: float, iv: Sequence[float]) -> str:
+_NO_INTERVAL = (math.nan, math.nan)
+"""The interval of an aggregate over one seed: none (rliable's bootstrap resamples seeds)."""
+
+
+def interval_text(v: float, iv: Sequence[float]) -> str:
+    """``v [low, high]`` to two decimals; ``-`` for no value, and no interval where none was estimated (one seed)."""
     if not math.isfinite(v):
         return "-"
+    if not all(math.isfinite(x) for x in iv):
+        return f"{v:.2f} (one seed: no interval)"
     return f"{v:.2f} [{iv[0]:.2f}, {iv[1]:.2f}]"
 
 
 def _fmt_d(d: dict[str, Any] | None) -> str:
     if not d or not math.isfinite(d["mean"]):
         return "-"
-    return _fmt(d["mean"], d["interval"])
+    return interval_text(d["mean"], d["interval"])
 
 
 def ship(run: Path, dest: Path | None = None) -> list[Path]:

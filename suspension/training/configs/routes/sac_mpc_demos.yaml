@@ -2,8 +2,8 @@
 # from-scratch policy, never replacing it. 96 MPC episodes on the curriculum's 16 training worlds at each of its
 # 6 heights stay in a buffer of their own, and every gradient batch is half of them and half the learner's own
 # transitions (symmetric sampling), with LayerNorm in the critics (suspension/training/rlpd.py). Deciding every
-# 50 Hz period: the MPC is a 50 Hz controller, and held for two periods its plan lags the face (on training
-# worlds 1000-1005 at 32 cm it pitches 17.3-18.4 deg held, 14.6-17.0 every period). Otherwise the shipped
+# 50 Hz period: the MPC is a 50 Hz controller, and held for two periods it pitches like the springs (on the 16
+# training worlds at 32 cm: 17.85 deg held, 15.75 every period; python benchmarks/demos.py). Otherwise the shipped
 # configuration's task (configs/sac.yaml): the v1 reward with 0.4 per degree, absolute symmetric link targets,
 # the same curriculum, 80k decisions with an update each, validation worlds 10000-10009 keeping the checkpoint.
 algo:
