@@ -153,10 +153,10 @@ V1_DEFAULTS: dict[str, Any] = {
 }
 """What ``suspension/StepTraversal-v1`` sets beyond :class:`EnvSettings`' defaults (``gym.make`` kwargs)."""
 V1_TERMS = reward_v1.TERMS
+"""Names of the v1 reward's terms, as reported in ``info`` (``reward_<name>``)."""
 TERRAIN_COURSE_STEPS = 2_000
 """A bound on the control periods of driving any course from its start at the slowest speed (40 s at 50 Hz:
 the longest terrain course, four faces 3 m apart after a 5 m run-up, is about 17 m), for the reward's margin."""
-"""Names of the v1 reward's terms, as reported in ``info`` (``reward_<name>``)."""
 PAPER_HEIGHTS = (0.25, 0.32)
 """The paper's step-height range, m."""
 RENDER_MODES = ("rgb_array", "human")
@@ -427,10 +427,9 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         info: dict[str, Any] = {"height": height, "episode_seed": episode_seed}
         if level >= 0:
             info["level"] = level
-        self._limit = s.max_steps
-        if s.act_distance >= NO_OBSTACLE_DISTANCE:
-            base_h = dataclasses.replace(self._scenario, step_height=height)
-            self._limit = self._episode_limit(self._protocol.world(base_h, episode_seed))
+        base = dataclasses.replace(self._scenario, step_height=height)
+        world = self._protocol.world(base, episode_seed)
+        self._limit = self._episode_limit(world) if s.act_distance >= NO_OBSTACLE_DISTANCE else s.max_steps
         pooled = self.pool.take((episode_seed, height))
         if pooled is not None:
             # A copy of this world's run-up at this height, simulated by an earlier reset: the same state
@@ -440,16 +439,8 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._start_episode()
             info["pooled"] = True
             return self._input(obs), info
-        base = dataclasses.replace(self._scenario, step_height=height)
-        world = self._protocol.world(base, episode_seed)
-        self._loop = loop = build_loop(world, "servo", episode_seed)
-        # The scaled observation reads the terrain preview, as does a residual's base controller (the classical
-        # controllers' face gate); otherwise its scans are skipped (the rest is the same bit for bit).
-        loop.perception.sense_preview = self.head.base is not None or s.observation == "scaled"
+        loop, obs = self._new_loop(world, episode_seed)
         sim = loop.sim
-        obs = loop.reset(seed=episode_seed, speed=world.speed)
-        self.head.reset(seed=episode_seed)
-        self._face = sim.faces()[0]
         self._height = height
         # The recorded run-up is valid only where every episode's run-up is the same physics: the paper's
         # world (nothing drawn, exact perception) with the links at rest (a residual's base moves them).
@@ -466,6 +457,18 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.pool.put((episode_seed, height), (loop, self.head, obs, self._face))
         self._start_episode()
         return self._input(obs), info
+
+    def _new_loop(self, world: Scenario, episode_seed: int) -> tuple[ClosedLoop, Observation]:
+        """Build and reset the closed loop of ``world`` (and the action head); its first observation."""
+        self._loop = loop = build_loop(world, "servo", episode_seed)
+        # The scaled observation reads the terrain preview, as does a residual's base controller (the classical
+        # controllers' face gate); otherwise its scans are skipped (the rest is the same bit for bit).
+        loop.perception.sense_preview = self.head.base is not None or self.settings.observation == "scaled"
+        obs = loop.reset(seed=episode_seed, speed=world.speed)
+        self.head.reset(seed=episode_seed)
+        faces = loop.sim.faces()
+        self._face = faces[0] if faces else None  # most terrain families have none
+        return loop, obs
 
     def _episode_limit(self, world: Scenario) -> int:
         """Acting from the start, the harness's own step limit for ``world``.
@@ -489,12 +492,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._loop, self.head, obs, self._face = pooled
             info["pooled"] = True
         else:
-            self._loop = loop = build_loop(world, "servo", episode_seed)
-            loop.perception.sense_preview = self.head.base is not None or self.settings.observation == "scaled"
-            obs = loop.reset(seed=episode_seed, speed=world.speed)
-            self.head.reset(seed=episode_seed)
-            faces = loop.sim.faces()
-            self._face = faces[0] if faces else None
+            loop, obs = self._new_loop(world, episode_seed)
             self.head.observe(obs)
             if self.pool.capacity:
                 self.pool.put(key, (loop, self.head, obs, self._face))
@@ -552,7 +550,7 @@ class StepTraversalEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """Apply one action for one control period."""
-        if self._loop is None or (self._face is None and self._terrain is None):
+        if self._loop is None:
             raise RuntimeError("call reset() before step()")
         s = self.settings
         loop, sim = self._loop, self._loop.sim

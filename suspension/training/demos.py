@@ -76,16 +76,13 @@ def run_demos(cfg: Any) -> tuple[list[tuple[Any, ...]], dict[str, float]]:
         The transitions ``(obs, next_obs, action, reward, done, info)`` in order, and the counts and means
         (episodes, transitions, crossed, mean peak pitch over the episodes).
     """
-    import gymnasium as gym
-
-    import suspension.envs  # noqa: F401 - registers the env
     from suspension.controllers import make
-    from suspension.envs.step_traversal import ENV_ID, ENV_ID_V1
     from suspension.settings import to_dict
+    from suspension.training.train import make_env
 
     kwargs = to_dict(cfg.env)
     kwargs["pool"] = 0  # each demonstrated (world, height) is run once: nothing to restore
-    env = gym.make(ENV_ID_V1 if kwargs.get("reward") == "v1" else ENV_ID, **kwargs)
+    env = make_env(kwargs)
     ctrl = make(cfg.train.demo_controller)
     rows: list[tuple[Any, ...]] = []
     crossed = 0

@@ -46,18 +46,23 @@ def _make_env(env_kwargs: dict[str, Any]) -> Callable[[], Any]:
         import multiprocessing
         import signal
 
-        import gymnasium as gym
-
         if multiprocessing.parent_process() is not None:
             # A subprocess env: Ctrl-C reaches the whole process group, and the main process
             # closes the workers itself (a worker dying of it would print its own traceback).
             signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-        import suspension.envs  # noqa: F401 - registers the env in subprocesses
-
-        return gym.make(ENV_ID_V1 if env_kwargs.get("reward") == "v1" else ENV_ID, **env_kwargs)
+        return make_env(env_kwargs)
 
     return thunk
+
+
+def make_env(env_kwargs: dict[str, Any]) -> Any:
+    """The registered task for these settings (v1 when its reward is, else v0), through ``gymnasium.make``."""
+    import gymnasium as gym
+
+    import suspension.envs  # noqa: F401 - registers the env (in subprocesses too)
+
+    return gym.make(ENV_ID_V1 if env_kwargs.get("reward") == "v1" else ENV_ID, **env_kwargs)
 
 
 def make_vec_env(cfg: Any) -> Any:
@@ -241,37 +246,31 @@ def evaluate_model(
     from suspension.task.scenario import Scenario
 
     ctrl = policy_controller(model, cfg)
-    proto = protocol.load(cfg.env.protocol)
     rows: list[dict[str, Any]] = []
-    for h in heights:
-        scen = Scenario(
-            step_height=h, speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, estimator=cfg.env.estimator, seed=seed
+
+    def run(world: Scenario, episode_seed: int, **extra: Any) -> None:
+        m = run_episode(ctrl, world, episode_seed).metrics
+        rows.append(
+            {
+                "height": world.step_height,
+                "seed": episode_seed,
+                **extra,
+                "crossed": bool(m["crossed"]),
+                "peak_pitch_deg": float(m["peak_pitch_deg"]),
+            }
         )
+
+    env = cfg.env
+    proto = protocol.load(env.protocol)
+    for h in heights:
+        scen = Scenario(step_height=h, speed=env.speed, imu_noise=env.imu_noise, estimator=env.estimator, seed=seed)
         for k in range(episodes):
-            m = run_episode(ctrl, proto.world(scen, seed + k), seed + k).metrics
-            rows.append(
-                {
-                    "height": h,
-                    "seed": seed + k,
-                    "crossed": bool(m["crossed"]),
-                    "peak_pitch_deg": float(m["peak_pitch_deg"]),
-                }
-            )
+            run(proto.world(scen, seed + k), seed + k)
     if terrain_worlds:
         terrain = protocol.load("terrain")
-        base = Scenario(speed=cfg.env.speed, imu_noise=cfg.env.imu_noise, estimator=cfg.env.estimator, seed=seed)
+        base = Scenario(speed=env.speed, imu_noise=env.imu_noise, estimator=env.estimator, seed=seed)
         for k in range(terrain_worlds):
-            world = terrain.world(base, seed + k)
-            m = run_episode(ctrl, world, seed + k).metrics
-            rows.append(
-                {
-                    "height": world.step_height,
-                    "seed": seed + k,
-                    "terrain": str(terrain.family(seed + k)),
-                    "crossed": bool(m["crossed"]),
-                    "peak_pitch_deg": float(m["peak_pitch_deg"]),
-                }
-            )
+            run(terrain.world(base, seed + k), seed + k, terrain=str(terrain.family(seed + k)))
     return rows
 
 
