@@ -8,6 +8,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 
 from suspension.envs.step_traversal import (
@@ -29,6 +31,12 @@ if ENV_ID_V1 not in gym.registry:
     # Version 1: the same class with the v1 reward, the scaled observation and the run-up pool as defaults.
     gym.register(id=ENV_ID_V1, entry_point="suspension.envs.step_traversal:StepTraversalEnv", kwargs=V1_DEFAULTS)
 
+
+def make_env(env_kwargs: dict[str, Any]) -> Any:
+    """The registered task for these settings (v1 when its reward is, else v0), through ``gymnasium.make``."""
+    return gym.make(ENV_ID_V1 if env_kwargs.get("reward") == "v1" else ENV_ID, **env_kwargs)
+
+
 __all__ = [
     "ENV_ID",
     "ENV_ID_V1",
@@ -38,6 +46,7 @@ __all__ = [
     "StepTraversalEnv",
     "V1Weights",
     "action_to_targets",
+    "make_env",
     "observation_vector",
     "paper_reward",
 ]

@@ -77,8 +77,8 @@ def run_demos(cfg: Any) -> tuple[list[tuple[Any, ...]], dict[str, float]]:
         (episodes, transitions, crossed, mean peak pitch over the episodes).
     """
     from suspension.controllers import make
+    from suspension.envs import make_env
     from suspension.settings import to_dict
-    from suspension.training.train import make_env
 
     kwargs = to_dict(cfg.env)
     kwargs["pool"] = 0  # each demonstrated (world, height) is run once: nothing to restore

@@ -33,7 +33,6 @@ from typing import Any
 
 import numpy as np
 
-from suspension.envs.step_traversal import ENV_ID, ENV_ID_V1
 from suspension.settings import to_dict
 from suspension.training.config import config_dict
 
@@ -51,18 +50,11 @@ def _make_env(env_kwargs: dict[str, Any]) -> Callable[[], Any]:
             # closes the workers itself (a worker dying of it would print its own traceback).
             signal.signal(signal.SIGINT, signal.SIG_IGN)
 
+        from suspension.envs import make_env  # registers the envs, in subprocesses too
+
         return make_env(env_kwargs)
 
     return thunk
-
-
-def make_env(env_kwargs: dict[str, Any]) -> Any:
-    """The registered task for these settings (v1 when its reward is, else v0), through ``gymnasium.make``."""
-    import gymnasium as gym
-
-    import suspension.envs  # noqa: F401 - registers the env (in subprocesses too)
-
-    return gym.make(ENV_ID_V1 if env_kwargs.get("reward") == "v1" else ENV_ID, **env_kwargs)
 
 
 def make_vec_env(cfg: Any) -> Any:
