@@ -1,7 +1,8 @@
 """Faults under the field protocol: do the active controllers cross whenever the springs do?
 
 Runs passive, pid and mpc over the field protocol's test worlds (seeds 0..N-1) under each of six
-faults fired 0.3 m before the face (and without a fault, for the reference peak), and prints a
+faults fired 0.3 m before the face and a scan blackout from 1.5 m before it (and without a fault, for
+the reference peak), and prints a
 markdown table: per fault and controller, crossed/N, the mean peak pitch over the crossings and the
 same controller's mean peak pitch without the fault on the worlds that crossed both. Exits 1 when pid
 or mpc crosses less often than passive under any fault.
@@ -36,8 +37,11 @@ FAULTS = (
     "servo-limp:front_left@-0.3",
     "encoder-bias:rear_left@-0.3,bias=12",
     "imu-dropout@-0.3,for=1",
+    "scan-dropout@-1.5,for=2",
 )
-"""The faults the targets name, each 0.3 m before the first face."""
+"""The faults the targets name, each 0.3 m before the first face; and a 2 s terrain-scan blackout from 1.5 m
+before it (the faults suite's, where the face gate once judged the face on the map's fill and lost a
+crossing to the springs)."""
 CONTROLLERS = ("passive", "pid", "mpc")
 ACTIVE = ("pid", "mpc")
 

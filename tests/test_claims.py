@@ -83,6 +83,35 @@ def test_posture_plan_stays_within_the_floor_and_moves_smoothly() -> None:
     assert np.all(np.diff(plan.progress) > 0.0)
 
 
+def test_search_poses_put_every_wheel_on_its_surface() -> None:
+    """Each pose the least-pitch search returns, posed by the five-bar and pitched by its angle, has the climbing
+    wheel at its point and the other two on their own surfaces (the closed form without trigonometry checked
+    against the kinematics themselves)."""
+    from suspension.sim.posture import FloorSolver, climb_path
+
+    fs = FloorSolver()
+    fb = fs.fivebar
+    for height in (0.12, 0.32):
+        path = climb_path(height, 6, WHEEL_RADIUS)
+        for wheel in range(3):
+            for x, z in path:
+                pitch, tf, tr = fs.crossings(wheel, (float(x), float(z)), height)
+                assert pitch.size > 0
+                w = fb.pose(tf, tr).wheels  # (n, 3, 2) chassis frame: front, middle, rear
+                v = w - w[:, wheel : wheel + 1, :]
+                s, c = np.sin(pitch)[:, None], np.cos(pitch)[:, None]
+                xs = x + v[..., 0] * c - v[..., 1] * s
+                zs = z + v[..., 0] * s + v[..., 1] * c
+                for k in range(3):
+                    if k == wheel:
+                        continue
+                    on_top = k < wheel  # the wheels ahead of the climbing one are on top
+                    want = height + WHEEL_RADIUS if on_top else WHEEL_RADIUS
+                    # The farther wheel is exact, the nearer one within the grid's interpolation (0.41 deg).
+                    assert np.max(np.abs(zs[:, k] - want)) < 2e-3, (height, wheel, k)
+                    assert np.all(xs[:, k] >= -1e-3) if on_top else np.all(xs[:, k] <= -WHEEL_RADIUS + 1e-3)
+
+
 def test_mpc_reference_is_its_own_plan() -> None:
     ctrl = make_mpc(monitor=False)  # the frozen observation below would read as stuck links
     assert ctrl.settings.reference == "plan" and ctrl._schedule is None  # no dependency on pid.yaml

@@ -235,6 +235,36 @@ def test_loop_applies_scan_dropout_to_its_perception():
     assert {d for t, d in seen if t > 0.34} == {0.01}
 
 
+def test_a_scan_dropout_ages_the_observations_scans_and_returns_reset_it():
+    scen = dataclasses.replace(SHORT, perception="lidar")
+    loop = build_loop(with_faults(scen, "scan-dropout@t=0.1,for=0.4"), "passive", 0)
+    loop.reset(seed=0, speed=0.7)
+    ages = []
+    for _ in range(40):
+        loop.step(None)
+        ages.append((loop.sim.time, loop.observation().scan_age))
+    assert max(a for t, a in ages if t < 0.1) <= 0.2  # scans arrive at the lidar's rate (plus its latency)
+    assert max(a for t, a in ages) >= 0.35  # nothing reaches the map during the blackout
+    assert max(a for t, a in ages if t > 0.75) <= 0.2  # and the first scan after it resets the age
+    exact = build_loop(SHORT, "passive", 0)
+    exact.reset(seed=0, speed=0.7)
+    exact.step(None)
+    assert exact.observation().scan_age == 0.0  # the exact map has no scans to age
+
+
+def test_the_classical_controllers_cross_a_scan_dropout_where_the_springs_do():
+    """A training world where the springs cross a 2 s blackout 1.5 m before the face and the PID once stalled: the
+    gate judged the face on the map's fill (the near level carried past the last scan) and took the levelling
+    springs, which stall on a 32 cm face; a gate that judges only on fresh scans takes the step manoeuvre."""
+    proto = PROTOCOLS["field"]
+    scen = dataclasses.replace(proto.scenario(Scenario()), faults=(parse_fault("scan-dropout@-1.5,for=2"),), seed=1002)
+    world = proto.world(scen, 1002)
+    passive = run_episode(make("passive"), world, 1002).metrics
+    pid = run_episode(make("pid"), world, 1002).metrics
+    assert passive["outcome"] == "crossed" and pid["outcome"] == "crossed", (passive, pid)
+    assert pid["peak_pitch_deg"] < passive["peak_pitch_deg"] - 2.0
+
+
 # ------------------------------------------------------------------ controllers
 def _obs(**kw):
     base = dict(t=1.0, pitch=0.05, roll=0.0, pitch_rate=0.0, roll_rate=0.0, distance=0.5, obstacle_height=0.32)

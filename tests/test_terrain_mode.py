@@ -96,6 +96,17 @@ def test_the_gate_makes_no_choice_while_the_imu_is_distrusted() -> None:
     assert gate.manoeuvre(_obs(1.4, 0.3, _at(1.4, 0.3, both=False)), trusted=False) is True
 
 
+def test_the_gate_makes_no_choice_on_stale_scans() -> None:
+    from suspension.controllers.terrain_mode import SCAN_STALE_S
+
+    gate = FaceGate(S)
+    stale = dataclasses.replace(_obs(1.5, 0.3, _at(1.5, 0.3, both=False)), scan_age=SCAN_STALE_S + 0.02)
+    assert gate.manoeuvre(stale) is False  # the fill reads one track: no choice made on it
+    assert gate.manoeuvre(dataclasses.replace(_obs(0.8, 0.3, _at(0.8, 0.3)), scan_age=0.0)) is True  # fresh: judged
+    # A choice made stands through a blackout, whatever the fill reads.
+    assert gate.manoeuvre(dataclasses.replace(_obs(0.7, 0.3, _at(0.7, 0.3, both=False)), scan_age=1.0)) is True
+
+
 def test_the_gate_is_the_old_controller_without_a_preview_or_when_off() -> None:
     assert FaceGate(S).manoeuvre(_obs(1.25, 0.3, None)) is True  # an env that skips the preview
     assert FaceGate(dataclasses.replace(S, gate=False)).manoeuvre(_obs(NO_OBSTACLE_DISTANCE, 0.0, None)) is True
@@ -217,3 +228,49 @@ def test_the_terrain_study_refuses_bad_input_and_writes_nothing(argv: list[str],
     assert main([*argv, "--out", str(out), "--study", str(tmp_path / "s.db")]) == 2
     assert said in capsys.readouterr().err
     assert not out.exists() and not (tmp_path / "s.db").exists()
+
+
+def test_the_mpc_builds_no_plan_for_a_face_the_gate_rejected_nor_one_too_low() -> None:
+    from suspension.controllers.mpc import make_mpc
+
+    ctrl = make_mpc(monitor=False)  # the frozen observations would read as stuck links
+    ctrl.act(_obs(1.3, 0.3, np.full((2, PREVIEW_X.size), np.nan)))  # a face up, not yet judged: the build starts
+    assert ctrl._build is not None and ctrl._build.calls == 1
+    ctrl.act(_obs(1.25, 0.3, _at(1.25, 0.3, both=False)))  # judged: one track only, not square
+    assert ctrl.gate.rejected and ctrl.mode == "levelling springs"
+    ctrl.act(_obs(1.2, 0.3, _at(1.2, 0.3, both=False)))
+    assert ctrl._build is None  # the plan would never be used: dropped
+    ctrl.reset()
+    ctrl.act(_obs(1.3, S.min_height - 0.01, np.full((2, PREVIEW_X.size), np.nan)))
+    assert ctrl._build is None  # a face the gate leaves to the levelling springs
+    ctrl.act(_obs(1.25, 0.3, _at(1.25, 0.3)))  # a square face: built
+    assert ctrl._build is not None and not ctrl.gate.rejected
+
+
+def test_no_mpc_call_compiles_imports_or_grids_anything(monkeypatch) -> None:
+    """What a first call would pay for (a C compile, the solver's import, the search grid) is done at construction."""
+    import sys
+
+    import suspension.controllers.mpc_model as mpc_model
+    import suspension.sim.posture as posture
+    from suspension.controllers.mpc import make_mpc
+
+    # As in a fresh process: nothing compiled, imported or gridded yet.
+    monkeypatch.setattr(mpc_model, "_WHEELS_FUNCTIONS", {})
+    monkeypatch.setattr(mpc_model, "_STAGE_FUNCTIONS", {})
+    monkeypatch.delitem(sys.modules, "osqp", raising=False)
+    posture._shipped_solver.cache_clear()
+    ctrl = make_mpc(monitor=False)
+    assert "osqp" in sys.modules and posture._shipped_solver.cache_info().currsize == 1
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("work a control period should not do")
+
+    monkeypatch.setattr(mpc_model, "_compiled", refuse)
+    monkeypatch.setattr(posture.FloorSolver, "__init__", refuse)
+    for k in range(3):  # a square face ahead, then on it: the plan's search and the QP both run
+        ctrl.act(_obs(0.5 - 0.1 * k, 0.3, _at(0.5 - 0.1 * k, 0.3)))
+    assert ctrl.mode == "qp" and ctrl._build is not None and ctrl._build.calls == 3
+    fresh = make_mpc(monitor=False)  # a second controller in the process reuses the compiled functions
+    fresh.act(_obs(0.5, 0.3, _at(0.5, 0.3)))
+    assert fresh.mode == "qp"

@@ -60,7 +60,7 @@ from suspension.controllers.mpc_qp import QP, lqr_terminal
 from suspension.controllers.terrain_mode import FaceGate, Leveller, TerrainSettings, deadband
 from suspension.settings import check_choice, check_range, load_yaml
 from suspension.sim.kinematics import LINK_LIMIT
-from suspension.sim.posture import PlanBuild, PosturePlan
+from suspension.sim.posture import PlanBuild, PosturePlan, shipped_search_grid
 from suspension.sim.scene import WHEEL_RADIUS
 from suspension.task.observation import NO_OBSTACLE_DISTANCE, Observation
 from suspension.types import Array
@@ -163,6 +163,17 @@ class MPCController:
 
     def __post_init__(self) -> None:
         self.model = KinematicModel()
+        # Everything a first call would otherwise pay for inside a control period is done here: the model's
+        # functions (each a C compile of ~0.2 s), the solver's import (~0.4 s for OSQP) and the posture
+        # plans' search grid (~30 ms).
+        self.model.wheels_function()
+        self.model.stage_function(self.settings.horizon + 1)
+        if self.settings.solver == "osqp":
+            import osqp  # noqa: F401
+        else:
+            import qpsolvers  # noqa: F401
+        if self.settings.reference == "plan":
+            shipped_search_grid()
         fb = self.model.fivebar
         self._bd_lo = fb.bd_min + self.settings.reach_margin
         self._bd_hi = fb.bd_max - self.settings.reach_margin
@@ -349,12 +360,21 @@ class MPCController:
         least-pitch search (or a few points of the plan's dynamic programme). A build, once begun,
         runs to its end even if the perceived height moves on (a far face's height wanders by
         centimetres; restarting on every 5 mm would leave no plan at all); then the height perceived at
-        that moment is built, if no ready plan lies within one grid step of it.
+        that moment is built, if no ready plan lies within one grid step of it. None starts for a face
+        below the gate's smallest height, and none runs (one under way is dropped) once the gate has
+        judged the face not square: the QP never runs there, and on a slope or rough ground a perceived
+        "face" wanders through heights, each a new build of 135 periods of searches.
         """
         h = obs.obstacle_height
+        if self.gate.rejected:
+            self._build = None  # a face the QP will not take on: its plan would never be used
+            return
         if self._build is None:
+            gate = self.gate.settings
             if self.settings.reference != "plan" or obs.distance >= NO_OBSTACLE_DISTANCE or h <= 0.0:
                 return
+            if gate.gate and h < gate.min_height:
+                return  # the gate leaves faces this low to the levelling springs
             mm = self._plan_mm(h)
             if mm <= 0 or any(abs(k - mm) <= PLAN_HEIGHT_STEP_MM for k in self._ready):
                 return  # a ready plan within one grid step serves (each build costs 135 periods' searches)

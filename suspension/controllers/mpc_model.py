@@ -142,15 +142,7 @@ class KinematicModel:
     def wheels_now(self, u: Array) -> tuple[Array, Array]:
         """:meth:`wheels` for one pose (4,), through a compiled CasADi function (a few us instead of ~0.3 ms)."""
         if self._wheels_eval is None:
-            import casadi as ca
-
-            sym = ca.SX.sym("u", 4)
-            xs, zs = [], []
-            for _, f, r in _SIDES:
-                w, _ = casadi_pose(self.fivebar, sym[f], sym[r])
-                xs.append(w[:, 0])
-                zs.append(w[:, 1])
-            fn: Any = _compiled(ca.Function("mpc_wheels", [sym], [ca.densify(ca.vertcat(*xs, *zs))]))
+            fn = self.wheels_function()
             self._wheels_in, self._wheels_out = np.zeros(4), np.zeros(12)
             buf, ev = fn.buffer()
             buf.set_arg(0, _view(self._wheels_in))
@@ -159,6 +151,23 @@ class KinematicModel:
         self._wheels_in[:] = u
         self._wheels_eval[2]()
         return self._wheels_out[:6].copy(), self._wheels_out[6:].copy()
+
+    def wheels_function(self) -> Any:
+        """The compiled CasADi function behind :meth:`wheels_now` (built once per geometry and process)."""
+        key = (self.fivebar.geometry, tuple(self.y.tolist()))
+        fn = _WHEELS_FUNCTIONS.get(key)
+        if fn is None:
+            import casadi as ca
+
+            sym = ca.SX.sym("u", 4)
+            xs, zs = [], []
+            for _, f, r in _SIDES:
+                w, _ = casadi_pose(self.fivebar, sym[f], sym[r])
+                xs.append(w[:, 0])
+                zs.append(w[:, 1])
+            fn = _compiled(ca.Function("mpc_wheels", [sym], [ca.densify(ca.vertcat(*xs, *zs))]))
+            _WHEELS_FUNCTIONS[key] = fn
+        return fn
 
     def stage_function(self, horizon: int) -> Any:
         """The linear model of one stage as a CasADi function, mapped over ``horizon`` stages (built once).
@@ -193,6 +202,8 @@ STAGE_ROWS = 56
 """Rows of the stage function's output (see :meth:`KinematicModel.stage_function`)."""
 _STAGE_FUNCTIONS: dict[tuple[Any, ...], Any] = {}
 """Compiled stage functions by geometry and horizon (each compiled once per process)."""
+_WHEELS_FUNCTIONS: dict[tuple[Any, ...], Any] = {}
+"""Compiled wheel-position functions by geometry (each compiled once per process)."""
 
 
 def _build_stage_function(model: KinematicModel, horizon: int) -> Any:

@@ -25,7 +25,9 @@ and then kept until the next face (a perceived distance that jumps up by more th
 1 m; a face lost for a few periods, or relocalised by the perception, keeps its
 choice), so that a manoeuvre begun is never dropped half way; nor is a choice made
 while the fault monitor distrusts the IMU (a sensed preview is levelled by the
-estimated attitude). Cells the preview has not seen (NaN) leave the choice as it
+estimated attitude) or while the scans return nothing (``Observation.scan_age`` over
+:data:`SCAN_STALE_S`: the cells past the last scan's reach are the map's fill, at
+the near level, and would read a tall step as no face). Cells the preview has not seen (NaN) leave the choice as it
 was; with no choice yet, the face is not square (the levelling springs until the
 preview reaches it). Either side of the face the ground must be level: the cells
 of either window spreading by more than 0.3 times the rise (plus 1 cm of noise)
@@ -82,6 +84,9 @@ _MIN_CELLS = 3
 """Fewest seen cells beyond the face before it is judged (the preview ends 2 m ahead)."""
 _LEVEL_NOISE = 0.01
 """Spread of level cells the preview's noise may add, m."""
+SCAN_STALE_S = 0.5
+"""Scans older than this (s; the sensor returning nothing: a blackout) leave the gate's choice as it is: the
+sensed preview beyond the last scan's reach is the map's fill, which extrapolates the near level."""
 _NEW_FACE_JUMP = 1.0
 """A perceived distance that grows by more than this in one period is a new face, m (faces of one terrain
 lie 1.6 m or more apart; the perception relocalises a face by up to about half a metre when a wheel
@@ -192,6 +197,11 @@ class FaceGate:
         self._choice: bool | None = None
         self._last_distance = math.inf
 
+    @property
+    def rejected(self) -> bool:
+        """Whether the face last seen was judged not square (its choice, kept until the next face)."""
+        return self.settings.gate and self._choice is False
+
     def manoeuvre(self, obs: Observation, trusted: bool = True) -> bool:
         """Whether the controller's step manoeuvre runs at this observation.
 
@@ -207,7 +217,8 @@ class FaceGate:
         if d > self._last_distance + _NEW_FACE_JUMP:
             self._choice = None  # a new face: choose again
         self._last_distance = d
-        if trusted and (d > s.decide_distance or self._choice is None):
+        fresh = obs.scan_age <= SCAN_STALE_S  # the preview beyond the last scans is the map's fill, not a sight
+        if trusted and fresh and (d > s.decide_distance or self._choice is None):
             preview = obs.preview
             if not np.isfinite(preview).any():
                 return True  # no preview at all (an env that skips it): the controller before the gate

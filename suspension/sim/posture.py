@@ -123,18 +123,35 @@ class FloorSolver:
             np.isfinite(self.wheels), axis=(-1, -2)
         )
         self._rel: dict[int, tuple[Array, ...]] = {}
+        for wheel in range(3):
+            self._relative(wheel)  # here, not in the first search (a controller builds plans in its loop)
 
     def _relative(self, wheel: int) -> tuple[Array, ...]:
-        """Per climbing wheel, the point-independent arrays (computed once: most of the cost)."""
+        """Per climbing wheel, the point-independent arrays (computed once: most of the cost).
+
+        With ``alpha`` the direction of the farther wheel from the climbing one and ``rho`` its
+        distance, the pitch solves ``rho sin(theta + alpha) = dz``: ``theta = b - alpha`` or
+        ``pi - b - alpha`` with ``sin b = dz / rho``. Their cosines differ by ``2 cos b cos alpha``,
+        so the branch nearer level is the first where ``cos alpha >= 0`` and the second elsewhere,
+        fixed per grid pose; and with ``g = sign(cos alpha)``,
+
+            sin theta = (dz/rho) cos alpha - g cos b sin alpha,  cos theta = g cos b cos alpha + (dz/rho) sin alpha,
+
+        with no trigonometric function per point (``theta`` itself, ``atan2``, only where the curve is).
+        """
         if wheel not in self._rel:
             others = [k for k in range(3) if k != wheel]
             ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
             v_ref = self.wheels[..., ref, :] - self.wheels[..., wheel, :]
             v_chk = self.wheels[..., chk, :] - self.wheels[..., wheel, :]
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid="ignore", divide="ignore"):
                 rho = np.hypot(v_ref[..., 0], v_ref[..., 1])
+                inv_rho = np.where(self.reachable, 1.0 / rho, np.nan)  # NaN: never inside |dz/rho| <= 1
                 alpha = np.arctan2(v_ref[..., 1], v_ref[..., 0])
-            self._rel[wheel] = (v_ref, v_chk, rho, alpha)
+            ca, sa = np.cos(alpha), np.sin(alpha)
+            g = np.where(ca >= 0.0, 1.0, -1.0)
+            arrays = (inv_rho, ca, g * sa, g * ca, sa, v_ref[..., 0], v_ref[..., 1], v_chk[..., 0], v_chk[..., 1])
+            self._rel[wheel] = tuple(np.ascontiguousarray(a) for a in arrays)
         return self._rel[wheel]
 
     def crossings(self, wheel: int, point: tuple[float, float], height: float) -> tuple[Array, Array, Array]:
@@ -156,21 +173,19 @@ class FloorSolver:
         # The farther wheel fixes the pitch (best conditioned), the nearer one is checked.
         ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
         target = {k: (height + r if k < wheel else r) for k in others}
-        v_ref, v_chk, rho, alpha = self._relative(wheel)
+        inv_rho, ca, gsa, gca, sa, rx, rz, kx, kz = self._relative(wheel)
         with np.errstate(invalid="ignore"):
-            ratio = (target[ref] - zw) / rho
-            ok = self.reachable & (np.abs(ratio) <= 1.0)
-        base = np.arcsin(np.clip(ratio, -1.0, 1.0))
-        # Two branches of sin(theta + alpha) = ratio; keep the one nearer level.
-        c1 = (base - alpha + math.pi) % (2 * math.pi) - math.pi
-        c2 = (-base - alpha) % (2 * math.pi) - math.pi  # pi - base - alpha, wrapped
-        theta = np.where(np.abs(c2) < np.abs(c1), c2, c1)
-        s, c = np.sin(theta), np.cos(theta)
-        err = v_chk[..., 0] * s + v_chk[..., 1] * c - (target[chk] - zw)
+            ratio = (target[ref] - zw) * inv_rho
+            ok = np.abs(ratio) <= 1.0
+            cb = np.sqrt(np.maximum(1.0 - ratio * ratio, 0.0))
+        s = ratio * ca - cb * gsa
+        c = cb * gca + ratio * sa
+        err = kx * s + kz * c - (target[chk] - zw)
         # The others must be on their own side of the face: ahead on top, behind on the ground.
-        for k, v in ((ref, v_ref), (chk, v_chk)):
-            xk = xw + v[..., 0] * c - v[..., 1] * s
+        for k, vx, vz in ((ref, rx, rz), (chk, kx, kz)):
+            xk = xw + vx * c - vz * s
             ok &= xk >= 0.0 if k < wheel else xk <= -r
+        positive = err > 0.0
         out_th: list[Array] = []
         out_f: list[Array] = []
         out_r: list[Array] = []
@@ -179,12 +194,15 @@ class FloorSolver:
             sl_b = [slice(None), slice(None)]
             sl_a[axis], sl_b[axis] = slice(None, -1), slice(1, None)
             a_, b_ = tuple(sl_a), tuple(sl_b)
-            ea, eb = err[a_], err[b_]
-            both = ok[a_] & ok[b_] & (np.sign(ea) != np.sign(eb))
+            both = ok[a_] & ok[b_] & (positive[a_] != positive[b_])
             if not np.any(both):
                 continue
-            w = ea[both] / (ea[both] - eb[both])
-            for arr, out in ((theta, out_th), (self.theta_f, out_f), (self.theta_r, out_r)):
+            ea, eb = err[a_][both], err[b_][both]
+            w = ea / (ea - eb)
+            th_a = np.arctan2(s[a_][both], c[a_][both])
+            th_b = np.arctan2(s[b_][both], c[b_][both])
+            out_th.append(th_a + w * (th_b - th_a))
+            for arr, out in ((self.theta_f, out_f), (self.theta_r, out_r)):
                 va, vb = arr[a_][both], arr[b_][both]
                 out.append(va + w * (vb - va))
         if not out_th:
@@ -334,7 +352,11 @@ def _plan_steps(
         keep = np.abs(th) <= floor + tol
         th_k, tf_k, tr_k = _thin(th[keep], tf[keep], tr[keep], _PLAN_CANDIDATES)
         u = np.stack([tf_k, tr_k], axis=1)
-        step = np.sum((u[:, None, :] - prev_u[None, :, :]) ** 2, axis=-1)  # (new, old)
+        # |u_new - u_old|^2 (new, old), the two components summed by hand: the same sum as np.sum over the
+        # last axis (a + b), without its (new, old, 2) temporary and reduction (most of a piece's time).
+        d0 = u[:, 0, None] - prev_u[None, :, 0]
+        d1 = u[:, 1, None] - prev_u[None, :, 1]
+        step = d0 * d0 + d1 * d1
         total = prev_cost[None, :] + step
         arg = np.argmin(total, axis=1)
         prev_cost = total[np.arange(len(u)), arg] + pitch_weight * th_k**2
@@ -382,8 +404,8 @@ class PlanBuild:
     """The shipped rover's posture plan of one height, built a climb point per :meth:`advance` call.
 
     A controller calls :meth:`advance` once per control period: each call runs at most one least-pitch
-    search or a few points of the dynamic programme (3 ms median, under 6 ms here), so no period
-    stalls on a whole plan (about 0.4 s of searches and 0.1 s of programme). The
+    search or a few points of the dynamic programme (about 0.7 ms median here, with the other core
+    busy), so no period stalls on a whole plan (about 0.12 s of searches and programme). The
     plan is handed over on the :data:`CALLS`-th call whether or not this process had built it before
     (then the calls only count): when a plan becomes available depends on the episode alone, never on
     which episodes ran earlier in the process, so the same seed gives the same episode bit for bit.
@@ -426,6 +448,11 @@ class PlanBuild:
                 _keep(self.height_mm, plan)
                 self._points = []
         return self._plan if self.calls >= self.CALLS else None
+
+
+def shipped_search_grid() -> FloorSolver:
+    """The shipped rover's least-pitch search that posture plans are built on (made once per process)."""
+    return _shipped_solver()
 
 
 @functools.cache

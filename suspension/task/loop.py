@@ -209,6 +209,7 @@ class ClosedLoop:
             speed=self.speed,
             dt=self.control_dt,
             imu_age=self.imu_age,
+            scan_age=0.0 if self.perception.spec.exact else self.perception.scan_age,
             preview_source=preview,
         )
 

@@ -91,6 +91,9 @@ class Observation:
     """Control period, s: the time until the next observation (set by the closed loop)."""
     imu_age: float = 0.0
     """Time since the last IMU sample reached the estimator, s (0 while samples arrive; an IMU dropout ages it)."""
+    scan_age: float = 0.0
+    """Time since the last terrain scan that returned anything, s (0 under exact perception; a scan dropout ages
+    it): the sensed preview beyond what the last scans saw is the map's fill, not a measurement."""
     preview_source: Array | Callable[[], Array] | None = field(default=None, repr=False, compare=False)
     """Where :attr:`preview` comes from: the sensed preview, or a callable computing the map's (read lazily,
     so that a controller that never reads the preview does not pay for it); ``None``: no preview (NaN)."""

@@ -294,6 +294,7 @@ class TerrainPerception:
         """The mapped faces not yet retired, in odometry-frame order."""
         self.scans = 0
         """Scans taken since reset."""
+        self._returned_at = 0.0
         self.last_detections: list[FaceDetection] = []
         """The faces found by the latest scan (level frame at that scan)."""
         self.last_points: Array = np.zeros((0, 2))
@@ -334,6 +335,14 @@ class TerrainPerception:
         self._model_key = id(m)
 
     # ------------------------------------------------------------------ update
+    @property
+    def scan_age(self) -> float:
+        """Time since the last scan with returns reached the preview's map, s: a blacked-out sensor ages it.
+
+        Without a preview (``sense_preview`` off), since the last such scan was taken; until one, since reset.
+        """
+        return self.time - (self.preview_map.returned_at if self.sense_preview else self._returned_at)
+
     def update(self, sim: RoverSim, pitch: float, roll: float, dt: float) -> tuple[float, float]:
         """Advance by ``dt`` and return (distance to the next face, its height), m.
 
@@ -462,6 +471,8 @@ class TerrainPerception:
         pts = (self._site_body + r[:, None] * nominal) @ level_rotation(pitch, roll).T
         px, pz = pts[:, 0], pts[:, 2]
         self.last_points = np.stack([px, pz], axis=1)
+        if len(px):
+            self._returned_at = self.time
         margin = 3.0 * sig + 0.02
         dets = find_faces(px, pz, s.min_face_height, margin) if len(px) >= 4 else []
         self.last_detections = dets

@@ -233,6 +233,8 @@ class PreviewMapper:
         """Preview scans taken since reset."""
         self.preview: Array = np.full((2, PREVIEW_POINTS), np.nan)
         """The latest preview (``P`` of :mod:`suspension.task.preview`), m."""
+        self.returned_at = 0.0
+        """Perception time at which the last scan with returns reached the map, s (0 until one has)."""
 
     # ------------------------------------------------------------------ the rays
     def _directions(self, elevations: Array) -> tuple[Array, np.ndarray]:
@@ -403,6 +405,8 @@ class PreviewMapper:
         while self._pending and self._pending[0].release_t <= time + _EPS_T:
             p = self._pending.pop(0)
             self._cache = None
+            if len(p.qx):
+                self.returned_at = time
             idx = self._index(p.s + p.qx)
             z = p.zeta + p.qz
             for side in (0, 1):

@@ -150,9 +150,10 @@ def tune(
             trial.set_user_attr("info", info)
             study.tell(trial, value)
             if verbose:
+                fams = ", ".join(f"{f} {dp:+.2f}/{dr:+.2f}" for f, (dp, dr) in info["families"].items())
                 print(
                     f"trial {trial.number + 1}/{budget}: cost {value:.3f}, lost {info['lost']}, "
-                    f"{time.perf_counter() - t0:.0f} s, {cand}",
+                    f"{time.perf_counter() - t0:.0f} s, {cand}; pitch/roll minus the springs' by family: {fams}",
                     file=sys.stderr,
                     flush=True,
                 )
