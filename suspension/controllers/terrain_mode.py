@@ -27,8 +27,8 @@ choice), so that a manoeuvre begun is never dropped half way; nor is a choice ma
 while the fault monitor distrusts the IMU (a sensed preview is levelled by the
 estimated attitude) or while the scans return nothing (``Observation.scan_age`` over
 :data:`SCAN_STALE_S`: the cells past the last scan's reach are the map's fill, at
-the near level, and would read a tall step as no face). Cells the preview has not seen (NaN) leave the choice as it
-was; with no choice yet, the face is not square (the levelling springs until the
+the near level, and would read a tall step as no face). Cells the preview has not
+seen (NaN) leave the choice as it was; with no choice yet, the face is not square (the levelling springs until the
 preview reaches it). Either side of the face the ground must be level: the cells
 of either window spreading by more than 0.3 times the rise (plus 1 cm of noise)
 are a ramp (on a ramp the ratio is 0.5-1 whatever its angle: about 1 at its foot,
@@ -200,7 +200,7 @@ class FaceGate:
     @property
     def rejected(self) -> bool:
         """Whether the face last seen was judged not square (its choice, kept until the next face)."""
-        return self.settings.gate and self._choice is False
+        return self._choice is False  # never with the gate off: manoeuvre() then makes no choice
 
     def manoeuvre(self, obs: Observation, trusted: bool = True) -> bool:
         """Whether the controller's step manoeuvre runs at this observation.

@@ -122,12 +122,11 @@ class FloorSolver:
         self.reachable = self.fivebar.reachable(self.theta_f, self.theta_r, limit) & np.all(
             np.isfinite(self.wheels), axis=(-1, -2)
         )
-        self._rel: dict[int, tuple[Array, ...]] = {}
-        for wheel in range(3):
-            self._relative(wheel)  # here, not in the first search (a controller builds plans in its loop)
+        # Here, not in the first search: a controller builds its plans inside its control loop.
+        self._rel = [self._relative(wheel) for wheel in range(3)]
 
     def _relative(self, wheel: int) -> tuple[Array, ...]:
-        """Per climbing wheel, the point-independent arrays (computed once: most of the cost).
+        """Per climbing wheel, the point-independent arrays (computed once, at construction: most of the cost).
 
         With ``alpha`` the direction of the farther wheel from the climbing one and ``rho`` its
         distance, the pitch solves ``rho sin(theta + alpha) = dz``: ``theta = b - alpha`` or
@@ -139,20 +138,18 @@ class FloorSolver:
 
         with no trigonometric function per point (``theta`` itself, ``atan2``, only where the curve is).
         """
-        if wheel not in self._rel:
-            others = [k for k in range(3) if k != wheel]
-            ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
-            v_ref = self.wheels[..., ref, :] - self.wheels[..., wheel, :]
-            v_chk = self.wheels[..., chk, :] - self.wheels[..., wheel, :]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                rho = np.hypot(v_ref[..., 0], v_ref[..., 1])
-                inv_rho = np.where(self.reachable, 1.0 / rho, np.nan)  # NaN: never inside |dz/rho| <= 1
-                alpha = np.arctan2(v_ref[..., 1], v_ref[..., 0])
-            ca, sa = np.cos(alpha), np.sin(alpha)
-            g = np.where(ca >= 0.0, 1.0, -1.0)
-            arrays = (inv_rho, ca, g * sa, g * ca, sa, v_ref[..., 0], v_ref[..., 1], v_chk[..., 0], v_chk[..., 1])
-            self._rel[wheel] = tuple(np.ascontiguousarray(a) for a in arrays)
-        return self._rel[wheel]
+        others = [k for k in range(3) if k != wheel]
+        ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
+        v_ref = self.wheels[..., ref, :] - self.wheels[..., wheel, :]
+        v_chk = self.wheels[..., chk, :] - self.wheels[..., wheel, :]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = np.hypot(v_ref[..., 0], v_ref[..., 1])
+            inv_rho = np.where(self.reachable, 1.0 / rho, np.nan)  # NaN: never inside |dz/rho| <= 1
+            alpha = np.arctan2(v_ref[..., 1], v_ref[..., 0])
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        g = np.where(ca >= 0.0, 1.0, -1.0)
+        arrays = (inv_rho, ca, g * sa, g * ca, sa, v_ref[..., 0], v_ref[..., 1], v_chk[..., 0], v_chk[..., 1])
+        return tuple(np.ascontiguousarray(a) for a in arrays)
 
     def crossings(self, wheel: int, point: tuple[float, float], height: float) -> tuple[Array, Array, Array]:
         """Every pose of the feasible curve found on the grid with ``wheel`` at ``point``, the others on their surfaces.
@@ -173,7 +170,7 @@ class FloorSolver:
         # The farther wheel fixes the pitch (best conditioned), the nearer one is checked.
         ref, chk = sorted(others, key=lambda k: -abs(k - wheel))
         target = {k: (height + r if k < wheel else r) for k in others}
-        inv_rho, ca, gsa, gca, sa, rx, rz, kx, kz = self._relative(wheel)
+        inv_rho, ca, gsa, gca, sa, rx, rz, kx, kz = self._rel[wheel]
         with np.errstate(invalid="ignore"):
             ratio = (target[ref] - zw) * inv_rho
             ok = np.abs(ratio) <= 1.0
