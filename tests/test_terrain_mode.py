@@ -249,19 +249,26 @@ def test_the_mpc_builds_no_plan_for_a_face_the_gate_rejected_nor_one_too_low() -
 
 def test_no_mpc_call_compiles_imports_or_grids_anything(monkeypatch) -> None:
     """What a first call would pay for (a C compile, the solver's import, the search grid) is done at construction."""
+    import subprocess
     import sys
 
     import suspension.controllers.mpc_model as mpc_model
     import suspension.sim.posture as posture
     from suspension.controllers.mpc import make_mpc
 
-    # As in a fresh process: nothing compiled, imported or gridded yet.
+    # The solver's import, in a process of its own (taking a module out of this one's sys.modules would leave
+    # its submodules behind for later tests).
+    code = (
+        "import sys; from suspension.controllers.mpc import make_mpc; assert 'osqp' not in sys.modules; "
+        "make_mpc(monitor=False); assert 'osqp' in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    # As in a fresh process: nothing compiled or gridded yet.
     monkeypatch.setattr(mpc_model, "_WHEELS_FUNCTIONS", {})
     monkeypatch.setattr(mpc_model, "_STAGE_FUNCTIONS", {})
-    monkeypatch.delitem(sys.modules, "osqp", raising=False)
     posture._shipped_solver.cache_clear()
     ctrl = make_mpc(monitor=False)
-    assert "osqp" in sys.modules and posture._shipped_solver.cache_info().currsize == 1
+    assert posture._shipped_solver.cache_info().currsize == 1
 
     def refuse(*args: object, **kwargs: object) -> None:
         raise AssertionError("work a control period should not do")
