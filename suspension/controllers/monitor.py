@@ -224,14 +224,14 @@ class FaultMonitor:
         elif self._last_cmd is not None:
             a = obs.dt / (s.servo_tau + obs.dt) if s.servo_tau > 0.0 else 1.0
             self._expected = self._expected + a * (self._last_cmd - self._expected)
-            if not np.all(np.isfinite(self._expected)):
+            if not np.isfinite(self._expected).all():
                 self._expected = np.where(np.isfinite(self._expected), self._expected, links)
             residual = np.abs(links - self._expected)
             bad = ~np.isfinite(residual) | (residual > self._threshold)
             starting = bad & (self._over == 0.0)
             self._run_start = np.where(starting, links, self._run_start)
             self._over = np.where(bad, self._over + obs.dt, 0.0)
-            for i in np.flatnonzero(self._over >= s.persistence - 1e-9).tolist():
+            for i in (self._over >= s.persistence - 1e-9).nonzero()[0].tolist():
                 if self._flagged:
                     break  # one link fault at a time (see the module docstring)
                 self._flagged = True
@@ -277,7 +277,7 @@ class FaultMonitor:
         if s.encoder_step_deg > 0.0 and self._prev_raw is not None and self._prev_rates is not None:
             step = raw - self._prev_raw - 0.5 * obs.dt * (rates + self._prev_rates)
             jumped = np.isfinite(step) & (np.abs(step) > math.radians(s.encoder_step_deg))
-            for i in np.flatnonzero(jumped).tolist():
+            for i in jumped.nonzero()[0].tolist():
                 if self._flagged:
                     break
                 self._flagged = True
@@ -309,7 +309,7 @@ class FaultMonitor:
         q = np.asarray(obs.link_angles, dtype=float)
         dq = np.asarray(obs.link_rates, dtype=float)
         cmd = q + (k * (rest - q) + (s.servo_kd - b) * dq) / s.servo_kp
-        cmd = np.clip(cmd, -LINK_LIMIT, LINK_LIMIT)
+        cmd = np.minimum(np.maximum(cmd, -LINK_LIMIT), LINK_LIMIT)
         for rear, front in ((0, 2), (1, 3)):
             cmd[front], cmd[rear] = self._fivebar.clip(float(cmd[front]), float(cmd[rear]), LINK_LIMIT)
         return cmd
@@ -322,12 +322,12 @@ class FaultMonitor:
         face ahead.
         """
         links, rates = np.asarray(obs.link_angles, float), np.asarray(obs.link_rates, float)
-        ok_links, ok_rates = bool(np.all(np.isfinite(links))), bool(np.all(np.isfinite(rates)))
+        ok_links, ok_rates = bool(np.isfinite(links).all()), bool(np.isfinite(rates).all())
         ok_face = math.isfinite(obs.distance) and math.isfinite(obs.obstacle_height)
         stepped = bool(self.encoder_offset.any())
         if ok_links and ok_rates and ok_face and not stepped:
             return obs
-        model = self._expected if self._expected is not None and np.all(np.isfinite(self._expected)) else None
+        model = self._expected if self._expected is not None and np.isfinite(self._expected).all() else None
         fields: dict[str, object] = {}
         if stepped:
             links = links - self.encoder_offset
@@ -345,7 +345,7 @@ class FaultMonitor:
         out = np.array(cmd, dtype=float) if cmd is not None else self._last_finite.copy()
         for i, angle in self.held.items():
             out[i] = angle
-        if not np.all(np.isfinite(out)):
+        if not np.isfinite(out).all():
             self.events.append((obs.t, "non-finite command"))
             out = self._last_finite.copy()
         self._last_finite = out.copy()

@@ -246,7 +246,7 @@ class PIDController:
             loop.integral += e * dt
         if ki > 0.0:
             lim = s.integral_limit / ki
-            loop.integral = float(np.clip(loop.integral, -lim, lim))
+            loop.integral = min(max(loop.integral, -lim), lim)
         return -(kp * e + ki * loop.integral + kd * de)
 
     def act(self, obs: Observation) -> Array:
@@ -284,10 +284,11 @@ class PIDController:
         for sign, (rear, front) in ((1.0, (0, 2)), (-1.0, (1, 3))):
             raw[front] = ff_f + s.pitch_mix_front * vp + sign * s.roll_mix_front * vr
             raw[rear] = ff_r + s.pitch_mix_rear * vp + sign * s.roll_mix_rear * vr
-        cmd = np.clip(raw, -LINK_LIMIT, LINK_LIMIT)
+        # minimum/maximum, not np.clip: the same values at a fraction of np.clip's Python-side cost on 4 values.
+        cmd = np.minimum(np.maximum(raw, -LINK_LIMIT), LINK_LIMIT)
         if self._last is not None:
             step = s.rate_limit * dt
-            cmd = np.clip(cmd, self._last - step, self._last + step)
+            cmd = np.minimum(np.maximum(cmd, self._last - step), self._last + step)
         for rear, front in ((0, 2), (1, 3)):
             cmd[front], cmd[rear] = self._fivebar.clip(float(cmd[front]), float(cmd[rear]), LINK_LIMIT)
         # Saturation seen by each loop: the sign of the part of its command that was cut off.

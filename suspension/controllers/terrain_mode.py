@@ -261,7 +261,7 @@ class ServoReplay:
 
     def sent(self, target: Array, q: Array, dt: float) -> None:
         """Advance the replay by the target sent at encoder angles ``q``."""
-        self.v = np.clip(self.v + (target - q) * dt, -self._lim, self._lim)
+        self.v = np.minimum(np.maximum(self.v + (target - q) * dt, -self._lim), self._lim)
 
 
 class Leveller:
@@ -286,7 +286,7 @@ class Leveller:
     def sent(self, target: Array, obs: Observation) -> None:
         """Tell the servo replay the target sent this period (every period, whatever the mode)."""
         q = np.asarray(obs.link_angles, dtype=float)
-        if np.all(np.isfinite(q)):
+        if np.isfinite(q).all():
             self.servo.sent(np.asarray(target, dtype=float), q, obs.dt)
 
     def rest(self, obs: Observation, dt: float, trusted: bool = True) -> Array:
@@ -302,7 +302,7 @@ class Leveller:
                 self._int_p += ep * dt
             if abs(a_r) < lim or math.copysign(1.0, er) != math.copysign(1.0, a_r):
                 self._int_r += er * dt
-            self.offsets = (float(np.clip(a_p, -lim, lim)), float(np.clip(a_r, -lim, lim)))
+            self.offsets = (min(max(a_p, -lim), lim), min(max(a_r, -lim), lim))
         a_p, a_r = self.offsets
         return np.array([-a_p + a_r, -a_p - a_r, a_p + a_r, a_p - a_r])
 
@@ -312,8 +312,8 @@ class Leveller:
         rest = self.rest(obs, obs.dt, monitor.imu_trusted)
         applied = monitor.spring_command(obs, rest, s.spring_rate, s.spring_damping)
         q = np.asarray(obs.link_angles, dtype=float)
-        if np.all(np.isfinite(q)):
-            applied = np.clip(self.servo.target(applied, q, obs.dt), -LINK_LIMIT, LINK_LIMIT)
+        if np.isfinite(q).all():
+            applied = np.minimum(np.maximum(self.servo.target(applied, q, obs.dt), -LINK_LIMIT), LINK_LIMIT)
         return monitor.command(applied, obs)
 
 
