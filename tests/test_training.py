@@ -607,6 +607,31 @@ def test_actor_learning_rate_holds_through_updates_and_the_model_reloads(tmp_pat
     assert type(load_model(tmp_path / "m.zip")).__name__ == "SAC"
 
 
+def test_a_linear_learning_rate_falls_to_nothing_by_the_runs_end_and_the_model_reloads(tmp_path: Path) -> None:
+    from suspension.training.train import build_model, make_vec_env
+
+    cfg = _tiny("sac")
+    cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, lr_schedule="linear"))
+    env = make_vec_env(cfg)
+    try:
+        model = build_model("sac", cfg, env, None)
+        model.learn(total_timesteps=200)
+        # SB3 sets the rate before each update from the progress left: at the last update, (next to) nothing.
+        assert 0.0 <= model.critic.optimizer.param_groups[0]["lr"] <= cfg.algo.learning_rate * 0.01
+        assert model.lr_schedule(1.0) == cfg.algo.learning_rate and model.lr_schedule(0.5) == cfg.algo.learning_rate / 2
+        model.save(tmp_path / "m.zip")
+    finally:
+        env.close()
+    assert load_model(tmp_path / "m.zip").lr_schedule(0.25) == cfg.algo.learning_rate / 4
+
+
+def test_an_unknown_learning_rate_schedule_is_refused() -> None:
+    from suspension.training.config import SacHyper
+
+    with pytest.raises(SettingsError, match=r"lr_schedule.*constant.*linear"):
+        SacHyper(lr_schedule="cosine")
+
+
 def test_actor_learning_rate_out_of_range_is_refused() -> None:
     from suspension.training.config import SacHyper
 

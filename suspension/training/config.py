@@ -25,6 +25,8 @@ from suspension.envs.step_traversal import EnvSettings
 from suspension.settings import SettingsError, check_choice, check_range, load_yaml, to_dict
 
 ALGOS = ("sac", "tqc", "crossq", "td3", "ddpg", "ppo")
+LR_SCHEDULES = ("constant", "linear")
+"""Learning-rate schedules of the SAC family (:attr:`SacHyper.lr_schedule`)."""
 
 
 _KINDS: dict[Any, tuple[tuple[type, ...], str]] = {
@@ -78,6 +80,10 @@ class SacHyper:
 
     learning_rate: float = 1e-3
     """Adam learning rate of actor, critics and temperature."""
+    lr_schedule: str = "constant"
+    """``constant``, or ``linear``: the rate falls in proportion to the steps left, from ``learning_rate`` at
+    the first update to 0 at the last (SB3's progress schedule; rl-zoo's ``lin_``), so that the policy settles
+    on what it learned instead of moving by full steps until the run stops."""
     actor_learning_rate: float = 0.0
     """The actor's own rate during reinforcement learning (0: ``learning_rate``): a smaller one fine-tunes a
     cloned actor by small steps while the critics still learn at ``learning_rate``."""
@@ -114,6 +120,7 @@ class SacHyper:
         # A bare number in the YAML (ent_coef: 0.1) means that fixed coefficient.
         object.__setattr__(self, "ent_coef", _ent_coef_text(self.ent_coef))
         _check_common(self)
+        check_choice("lr_schedule", self.lr_schedule, LR_SCHEDULES)
         if self.actor_learning_rate:
             check_range("actor learning rate", self.actor_learning_rate, 1e-7, 1.0)
         check_range("tau", self.tau, 0.0, 1.0)

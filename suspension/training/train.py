@@ -82,9 +82,12 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
     from stable_baselines3.common.noise import NormalActionNoise
 
     h = cfg.algo
+    rate: Any = h.learning_rate
+    if getattr(h, "lr_schedule", "constant") == "linear":
+        rate = LinearRate(h.learning_rate)
     common: dict[str, Any] = {
         "env": env,
-        "learning_rate": h.learning_rate,
+        "learning_rate": rate,
         "gamma": h.gamma,
         "batch_size": h.batch_size,
         "seed": cfg.train.seed,
@@ -174,6 +177,21 @@ def build_model(algo: str, cfg: Any, env: Any, tb_dir: Path | None) -> Any:
     if algo == "td3":
         return sb3.TD3("MlpPolicy", action_noise=noise, policy_delay=h.policy_delay, **off, **common)
     return sb3.DDPG("MlpPolicy", action_noise=noise, **off, **common)
+
+
+class LinearRate:
+    """A learning rate falling linearly to 0, as SB3 calls a schedule: ``rate x progress_remaining`` (1 to 0).
+
+    A class, not a closure: a saved model pickles its schedule, and loads it back by name.
+    """
+
+    def __init__(self, rate: float) -> None:
+        """Start at ``rate``."""
+        self.rate = rate
+
+    def __call__(self, progress_remaining: float) -> float:
+        """The rate with ``progress_remaining`` of the run left."""
+        return self.rate * progress_remaining
 
 
 def zero_actor_output(model: Any) -> None:
