@@ -47,6 +47,12 @@ def _survivors(before: dict[int, str]) -> list[int]:
     return [p for p, start in before.items() if p in table and table[p][2] == start and table[p][1] != "Z"]
 
 
+def _default_sigint() -> None:
+    # A shell's background job (`pytest &`, nohup) starts with SIGINT ignored, and a child inherits that: Python
+    # then never raises KeyboardInterrupt. A terminal's Ctrl-C reaches a foreground command, which has the default.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt(
     cmd: list[str], sig: int, ready, log: Path, timeout: float = 180.0
 ) -> tuple[subprocess.Popen, dict[int, str]]:
@@ -58,7 +64,14 @@ def _interrupt(
     if not Path("/proc/self/stat").exists():
         pytest.skip("needs /proc")
     with log.open("w") as err:
-        proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+        proc = subprocess.Popen(
+            cmd,
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+            start_new_session=True,
+            preexec_fn=_default_sigint,
+        )
     deadline = time.monotonic() + timeout
     kids: dict[int, str] = {}
     while time.monotonic() < deadline and proc.poll() is None:
